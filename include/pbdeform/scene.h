@@ -1,0 +1,54 @@
+// Scene files (../shared/scene-format.md): JSON -> validated settings -> a World.
+#pragma once
+
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "pbdeform/settings.h"
+#include "pbdeform/world.h"
+
+namespace pbdeform::io {
+
+struct SolverSettings {
+    float dt = 1.0f / 60.0f;
+    int substeps = 10;
+    int iterations = 1;
+    Vec3 gravity{0, -9.81f, 0};
+    int threads = 1;  // 0: all cores
+    Sweep sweep = Sweep::shuffled;  // added key "sweep": "shuffled" | "symmetric"
+    std::uint64_t seed = WorldSettings{}.seed;  // added key "seed"
+};
+
+struct SceneCollider {
+    std::string type;  // "plane", "sphere", "box", "capsule"
+    ColliderSettings settings;
+};
+
+struct Scene {
+    std::filesystem::path file;
+    double duration = 2.0;
+    SolverSettings solver;
+    std::vector<BodySettings> bodies;
+    std::vector<SceneCollider> colliders;
+};
+
+// Either a scene or, when anything is wrong, every problem found, one line each:
+// "FILE: /json/pointer: what was expected, what was found".
+struct SceneResult {
+    std::optional<Scene> scene;
+    std::vector<std::string> errors;
+    bool ok() const { return scene.has_value(); }
+};
+
+SceneResult load_scene(const std::filesystem::path& file);
+// file_label names the source in errors; base_dir resolves relative paths inside the scene.
+SceneResult parse_scene(std::string_view json_text, const std::string& file_label,
+                        const std::filesystem::path& base_dir = {});
+
+// Builds the World a scene describes (bodies and colliders in scene order).
+World make_world(const Scene& scene);
+
+}  // namespace pbdeform::io

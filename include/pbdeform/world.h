@@ -1,0 +1,97 @@
+// The World owns the runtime state of every soft body and collider and advances it with
+// XPBD substepping (Macklin et al. 2019): per substep predict, one Gauss-Seidel sweep of
+// the internal constraints in a colour order reshuffled from the seed, contacts, pins last,
+// then velocities from positions and a velocity pass for friction and restitution.
+//
+// Error policy: every misuse (a null, stale or foreign id, dt <= 0 or not finite, an
+// out-of-range setting) throws std::invalid_argument and leaves the World unchanged.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "pbdeform/executor.h"
+#include "pbdeform/ids.h"
+#include "pbdeform/settings.h"
+
+namespace pbdeform {
+
+struct Aabb {
+    Vec3 min, max;
+};
+
+// Where the state first stopped being finite.
+struct NonFinite {
+    BodyId body;
+    std::uint32_t particle = 0;  // index within the body
+};
+
+// Per-frame timings, for benchmarks and the viewer (wall clock, ms).
+struct StepTimings {
+    double constraints_ms = 0, collision_ms = 0, integrate_ms = 0;
+};
+
+class World {
+public:
+    explicit World(const WorldSettings& settings = {});
+    ~World();
+    World(World&&) noexcept;
+    World& operator=(World&&) noexcept;
+    World(const World&) = delete;
+    World& operator=(const World&) = delete;
+
+    BodyId add_body(const BodySettings& body);
+    ColliderId add_collider(const ColliderSettings& collider);
+
+    // Advances by dt (s) in settings().substeps substeps.
+    void step(float dt);
+
+    // Non-owning; nullptr restores the serial default. Results are bit-identical for
+    // every executor and worker count.
+    void set_executor(TaskExecutor* executor);
+    void set_substeps(int substeps);
+    void set_iterations(int iterations);
+    const WorldSettings& settings() const;
+
+    // Queries.
+    double time() const;
+    std::size_t body_count() const;
+    std::size_t collider_count() const;
+    std::size_t particle_count() const;
+    std::size_t link_count() const;
+    BodyId body_at(std::size_t i) const;
+    ColliderId collider_at(std::size_t i) const;
+    const BodySettings& body_settings(BodyId id) const;
+    const ColliderSettings& collider_settings(ColliderId id) const;
+    std::size_t particle_count(BodyId id) const;
+    std::vector<Vec3> positions(BodyId id) const;       // in the body's own order
+    std::vector<Vec3> velocities(BodyId id) const;
+    std::vector<Link> links(BodyId id) const;           // body-local indices
+    std::vector<float> link_strains(BodyId id) const;   // (L - d) / d, same order as links()
+    Vec3 position(BodyId id, std::uint32_t particle) const;
+    Vec3 center_of_mass(BodyId id) const;
+    Vec3 linear_momentum(BodyId id) const;
+    Vec3 mean_velocity(BodyId id) const;                // mass-weighted
+    float mass(BodyId id) const;
+    Aabb aabb(BodyId id) const;
+    double kinetic_energy() const;
+    // Deepest penetration of a particle's sphere into a collider (m), 0 when none.
+    float max_penetration() const;
+    std::optional<NonFinite> find_non_finite() const;
+    const StepTimings& last_step_timings() const;
+
+    // Moves a particle (e.g. a user drag); keeps its velocity unless reset_velocity.
+    void set_position(BodyId id, std::uint32_t particle, Vec3 p, bool reset_velocity = true);
+
+    struct State;
+
+private:
+    std::unique_ptr<State> s_;
+};
+
+}  // namespace pbdeform

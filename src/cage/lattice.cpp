@@ -1,0 +1,112 @@
+#include <bit>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+#include <string>
+
+#include "pbdeform/cage.h"
+
+namespace pbdeform::cage {
+
+namespace {
+
+// Half of the 26-neighbourhood: each unordered neighbour pair appears once. The first 3
+// make the 6-neighbourhood, the first 9 the 18-neighbourhood.
+constexpr int kOffsets[13][3] = {
+    {1, 0, 0},  {0, 1, 0},  {0, 0, 1},                                        // axes
+    {1, 1, 0},  {1, -1, 0}, {1, 0, 1}, {1, 0, -1}, {0, 1, 1}, {0, 1, -1},     // face diagonals
+    {1, 1, 1},  {1, 1, -1}, {1, -1, 1}, {1, -1, -1},                          // body diagonals
+};
+
+}  // namespace
+
+std::array<std::int64_t, 3> lattice_counts(Vec3 min, Vec3 max, float spacing) {
+    if (!(spacing > 0) || !std::isfinite(spacing))
+        throw std::invalid_argument("lattice spacing must be a finite number > 0");
+    if (!is_finite(min) || !is_finite(max))
+        throw std::invalid_argument("lattice min and max must be finite");
+    std::array<std::int64_t, 3> n{};
+    for (int a = 0; a < 3; ++a) {
+        double extent = double(max[a]) - double(min[a]);
+        if (extent < 0) throw std::invalid_argument("lattice max must be >= min on every axis");
+        double count = std::round(extent / spacing) + 1;
+        if (count > double(std::numeric_limits<std::int32_t>::max()))
+            throw std::invalid_argument("lattice has too many points along an axis");
+        n[a] = std::int64_t(count);
+    }
+    return n;
+}
+
+Cage lattice(Vec3 min, Vec3 max, float spacing, int neighbourhood) {
+    if (neighbourhood != 0 && neighbourhood != 6 && neighbourhood != 18 && neighbourhood != 26)
+        throw std::invalid_argument("neighbourhood must be 6, 18 or 26, got " + std::to_string(neighbourhood));
+    auto n = lattice_counts(min, max, spacing);
+    const std::int64_t total = n[0] * n[1] * n[2];
+    if (total > (std::int64_t(1) << 24))
+        throw std::invalid_argument("lattice of " + std::to_string(total) + " particles exceeds 16777216");
+    const int nx = int(n[0]), ny = int(n[1]), nz = int(n[2]);
+
+    Cage c;
+    c.lattice_dims = {nx, ny, nz};
+    c.positions.reserve(std::size_t(total));
+    for (int iz = 0; iz < nz; ++iz)
+        for (int iy = 0; iy < ny; ++iy)
+            for (int ix = 0; ix < nx; ++ix)
+                c.positions.push_back({min.x + float(ix) * spacing, min.y + float(iy) * spacing,
+                                       min.z + float(iz) * spacing});
+
+    const int offsets = neighbourhood == 6 ? 3 : neighbourhood == 18 ? 9 : neighbourhood == 26 ? 13 : 0;
+    auto index = [&](int ix, int iy, int iz) { return std::uint32_t(ix + nx * (iy + ny * iz)); };
+    // Colour class = offset x parity of the start point: two links of one offset whose start
+    // points share the parity of every coordinate cannot share a particle, because the
+    // offset is odd along some axis.
+    for (int o = 0; o < offsets; ++o) {
+        const int dx = kOffsets[o][0], dy = kOffsets[o][1], dz = kOffsets[o][2];
+        for (int parity = 0; parity < 8; ++parity) {
+            const int px = parity & 1, py = (parity >> 1) & 1, pz = (parity >> 2) & 1;
+            for (int iz = pz; iz < nz; iz += 2)
+                for (int iy = py; iy < ny; iy += 2)
+                    for (int ix = px; ix < nx; ix += 2) {
+                        int jx = ix + dx, jy = iy + dy, jz = iz + dz;
+                        if (jx < 0 || jx >= nx || jy < 0 || jy >= ny || jz < 0 || jz >= nz) continue;
+                        c.links.push_back({index(ix, iy, iz), index(jx, jy, jz)});
+                        c.link_colours.push_back(std::uint16_t(o * 8 + parity));
+                    }
+        }
+    }
+    return c;
+}
+
+std::vector<std::uint16_t> colour_links(const std::vector<Link>& links, std::size_t particle_count) {
+    // used[p]: bit c set when colour c already touches particle p (first 64 colours);
+    // higher colours, rare, fall back to a scan of the particle's coloured links.
+    std::vector<std::uint64_t> used(particle_count, 0);
+    std::vector<std::vector<std::uint16_t>> overflow;
+    std::vector<std::uint16_t> colours(links.size());
+    for (std::size_t k = 0; k < links.size(); ++k) {
+        auto [a, b] = links[k];
+        std::uint64_t both = used[a] | used[b];
+        if (~both) {
+            int c = std::countr_one(both);
+            colours[k] = std::uint16_t(c);
+            used[a] |= std::uint64_t(1) << c;
+            used[b] |= std::uint64_t(1) << c;
+            continue;
+        }
+        if (overflow.empty()) overflow.resize(particle_count);
+        auto taken = [&](std::uint32_t p, int c) {
+            for (auto x : overflow[p])
+                if (x == c) return true;
+            return false;
+        };
+        int c = 64;
+        while (taken(a, c) || taken(b, c)) ++c;
+        if (c > 65535) throw std::invalid_argument("link graph needs more than 65536 colours");
+        colours[k] = std::uint16_t(c);
+        overflow[a].push_back(std::uint16_t(c));
+        overflow[b].push_back(std::uint16_t(c));
+    }
+    return colours;
+}
+
+}  // namespace pbdeform::cage

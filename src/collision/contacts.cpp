@@ -1,0 +1,90 @@
+#include "collision/contacts.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace pbdeform::collision {
+
+namespace {
+
+// The normal correction a friction cone uses: this substep's, averaged with the recent
+// ones while the contact lasts (see ContactBuffer::normal_memory).
+float filtered_normal(float memory, float depth) { return memory > 0 ? 0.5f * (memory + depth) : depth; }
+
+}  // namespace
+
+void solve_contacts(P4* x, const P4* x_prev, const Vec3* v, const ParticleMaterial& mat,
+                    const std::vector<ColliderRt>& colliders, std::size_t begin, std::size_t end,
+                    ContactBuffer& contacts) {
+    for (std::size_t i = begin; i < end; ++i) {
+        P4& p = x[i];
+        if (p.w == 0) continue;
+        const float r = mat.radius[i];
+        for (const ColliderRt& c : colliders) {
+            Vec3 pos = xyz(p);
+            if (!may_touch(c, pos, r)) continue;
+            SurfacePoint s = closest_surface(c, pos);
+            float depth = r - s.distance;
+            if (!(depth > 0)) continue;
+            const std::uint32_t body = mat.body[i];
+            std::int32_t& slot = contacts.slot[i];
+            if (slot < 0) {
+                slot = std::int32_t(contacts.list.size());
+                contacts.list.push_back({std::uint32_t(i), s.normal, 0.0f, dot(v[i], s.normal),
+                                         mix_friction(mat.friction[body], c.friction),
+                                         mix_restitution(mat.restitution[body], c.restitution), {}});
+            }
+            Contact& k = contacts.list[std::size_t(slot)];
+            k.normal = s.normal;
+            k.depth += depth;
+            Vec3 correction = s.normal * depth;
+            // Coulomb friction at position level (Macklin et al. 2014): undo this substep's
+            // tangential motion while it stays inside the friction cone of the substep's
+            // normal correction (static), else take off the cone's worth (kinetic). All or
+            // nothing, as in Mueller et al. 2020, let a stiff cube creep down a 20 degree
+            // slope at mu 0.5: where a particle's share of the load leaves the cone, the
+            // whole tangential step slipped, not just its excess.
+            // Friction is measured against the tangential motion friction has not yet taken
+            // away this substep, so more iterations do not take the cone off more than once.
+            Vec3 dp = diff(p, x_prev[i]) + correction;
+            Vec3 dt = dp - s.normal * dot(dp, s.normal);
+            Vec3 free = dt + k.friction_applied;
+            const float free_len = length(free);
+            const float cone = k.friction * filtered_normal(contacts.normal_memory[i], k.depth);
+            Vec3 keep = free_len > cone ? free * (1 - cone / free_len) : Vec3{};
+            correction += keep - dt;
+            k.friction_applied = free - keep;
+            add_xyz(p, correction);
+        }
+    }
+}
+
+void contact_velocities(Vec3* v, ContactBuffer& buffer, float h, float gravity_length) {
+    // Friction was applied at position level; this pass only sets the bounce.
+    for (const Contact& c : buffer.list) {
+        float& memory = buffer.normal_memory[c.particle];
+        memory = filtered_normal(memory, c.depth);
+        Vec3 vel = v[c.particle];
+        float vn = dot(vel, c.normal);
+        // Below the speed gravity adds in two substeps a bounce would be jitter: e = 0 there.
+        float e = std::fabs(c.vn_before) > 2 * gravity_length * h ? c.restitution : 0.0f;
+        vel += c.normal * (-vn + std::max(-e * c.vn_before, 0.0f));
+        v[c.particle] = vel;
+    }
+}
+
+float max_penetration(const P4* x, const float* radius, const std::vector<ColliderRt>& colliders,
+                      std::size_t begin, std::size_t end) {
+    float worst = 0;
+    for (std::size_t i = begin; i < end; ++i) {
+        Vec3 pos = xyz(x[i]);
+        for (const ColliderRt& c : colliders) {
+            if (!may_touch(c, pos, radius[i])) continue;
+            float depth = radius[i] - closest_surface(c, pos).distance;
+            worst = std::max(worst, depth);
+        }
+    }
+    return worst;
+}
+
+}  // namespace pbdeform::collision

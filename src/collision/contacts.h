@@ -1,0 +1,73 @@
+// Particle-versus-collider contacts: C = (x - q) . n - r >= 0, projected while violated,
+// static friction at position level and dynamic friction plus restitution in the velocity
+// pass (Mueller et al. 2020).
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+#include "collision/colliders.h"
+#include "core/particles.h"
+
+namespace pbdeform::collision {
+
+// One per particle touching something this substep; its normal corrections summed over
+// the substep's iterations, so friction sees the whole normal impulse however many sweeps.
+struct Contact {
+    std::uint32_t particle;
+    Vec3 normal;
+    float depth;      // total normal correction this substep (m)
+    float vn_before;  // normal velocity before the solve, for restitution
+    float friction, restitution;
+    Vec3 friction_applied;  // tangential correction friction made so far this substep
+};
+
+struct ParticleMaterial {
+    const float* radius;         // per particle
+    const std::uint32_t* body;   // per particle
+    const float* friction;       // per body
+    const float* restitution;    // per body
+};
+
+// Mixing rules (Box2D's): friction sqrt(a b), restitution max(a, b).
+inline float mix_friction(float a, float b) { return std::sqrt(a * b); }
+inline float mix_restitution(float a, float b) { return a > b ? a : b; }
+
+// Per-substep contact state: the list and, per particle, its slot in it (or -1).
+struct ContactBuffer {
+    std::vector<Contact> list;
+    std::vector<std::int32_t> slot;  // sized to the particle count, all -1 between substeps
+    // Per particle: the normal correction of recent substeps, low-pass filtered. With one
+    // Gauss-Seidel sweep per substep the load a particle passes to the ground arrives in
+    // uneven pieces, substep to substep; a friction cone from that substep's share alone let
+    // a stiff cube creep down a 20 degree slope at mu 0.5 (1.8 cm/s). The cone uses the
+    // larger of this substep's correction and the filtered one; it is 0 off contact.
+    std::vector<float> normal_memory;
+
+    void begin_substep(std::size_t particles) {
+        // Bodies only append particles, so indices stay valid when the world grows.
+        slot.resize(particles, -1);
+        normal_memory.resize(particles, 0.0f);
+        // Forget particles that left contact last substep, then clear the list.
+        for (const Contact& c : list) slot[c.particle] = -2;
+        for (std::size_t i = 0; i < particles; ++i)
+            if (slot[i] == -1) normal_memory[i] = 0;
+        for (const Contact& c : list) slot[c.particle] = -1;
+        list.clear();
+    }
+};
+
+// Projects particles [begin, end) out of every collider, recording or updating contacts.
+void solve_contacts(P4* x, const P4* x_prev, const Vec3* v, const ParticleMaterial& mat,
+                    const std::vector<ColliderRt>& colliders, std::size_t begin, std::size_t end,
+                    ContactBuffer& contacts);
+
+// Dynamic friction and restitution on the velocities of the recorded contacts.
+void contact_velocities(Vec3* v, ContactBuffer& contacts, float h, float gravity_length);
+
+// Deepest penetration of particles [begin, end) into any collider (m), 0 when none.
+float max_penetration(const P4* x, const float* radius, const std::vector<ColliderRt>& colliders,
+                      std::size_t begin, std::size_t end);
+
+}  // namespace pbdeform::collision

@@ -1,0 +1,441 @@
+#include "pbdeform/world.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <numeric>
+#include <stdexcept>
+#include <string>
+
+#include "collision/colliders.h"
+#include "collision/contacts.h"
+#include "constraints/links.h"
+#include "constraints/pins.h"
+#include "core/particles.h"
+#include "pbdeform/cage.h"
+
+namespace pbdeform {
+
+namespace {
+
+// splitmix64: a tiny, well-mixed generator; the colour order depends on nothing else.
+std::uint64_t splitmix64(std::uint64_t& s) {
+    std::uint64_t z = (s += 0x9e3779b97f4a7c15ull);
+    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
+    z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
+    return z ^ (z >> 31);
+}
+
+[[noreturn]] void fail(const std::string& what) { throw std::invalid_argument(what); }
+
+double ms_since(std::chrono::steady_clock::time_point t0) {
+    return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+constexpr std::size_t kParticleGrain = 1024;
+constexpr std::size_t kLinkGrain = 512;
+
+}  // namespace
+
+struct World::State {
+    WorldSettings settings;
+    SerialExecutor serial;
+    TaskExecutor* exec = &serial;
+    double time = 0;
+    std::uint64_t substep_counter = 0;
+
+    // Particles, all bodies in one store; a body owns a contiguous range.
+    std::vector<P4> x, x_prev;
+    std::vector<Vec3> v;
+    std::vector<float> mass, radius;
+    std::vector<std::uint32_t> body_of;
+
+    // Links of every body, sorted by colour; a colour's range is contiguous.
+    constraints::LinkArrays links;
+    std::vector<std::uint32_t> colour_begin;  // colour c: [colour_begin[c], colour_begin[c+1])
+    std::vector<std::uint32_t> colour_order;  // scratch for the per-substep shuffle
+    std::uint64_t colour_order_seeded = UINT64_MAX;  // which order colour_order holds
+    std::uint64_t substep_counter_seed_key() const {
+        return settings.sweep == Sweep::symmetric ? colour_order.size() : substep_counter;
+    }
+
+    constraints::PinArrays pins;
+
+    struct BodyRec {
+        BodySettings settings;
+        std::uint32_t first = 0, count = 0;
+        std::uint32_t generation = 1;
+        float mass = 0;
+        std::vector<std::uint16_t> link_colours;  // body-local link -> colour
+        std::vector<std::uint32_t> link_slot;     // body-local link -> index in `links`
+    };
+    std::vector<BodyRec> bodies;
+    std::vector<float> body_friction, body_restitution, body_damping_factor;
+
+    std::vector<ColliderSettings> collider_settings;
+    std::vector<collision::ColliderRt> colliders;
+    std::vector<std::uint32_t> collider_generation;
+    collision::ContactBuffer contacts;
+
+    StepTimings timings;
+
+    const BodyRec& body(BodyId id) const {
+        if (id.is_null() || id.index >= bodies.size() || bodies[id.index].generation != id.generation)
+            fail("invalid body id");
+        return bodies[id.index];
+    }
+
+    void rebuild_links();
+    void substep(float h);
+};
+
+// Lays every body's links out by colour. Bodies never share particles, so colour c of one
+// body and colour c of another can run in the same parallel batch.
+void World::State::rebuild_links() {
+    struct Rec {
+        std::uint16_t colour;
+        std::uint32_t body, local;
+    };
+    std::vector<Rec> recs;
+    std::size_t total = 0;
+    for (auto& b : bodies) total += b.link_colours.size();
+    recs.reserve(total);
+    std::uint16_t colours = 0;
+    for (std::uint32_t bi = 0; bi < bodies.size(); ++bi)
+        for (std::uint32_t k = 0; k < bodies[bi].link_colours.size(); ++k) {
+            recs.push_back({bodies[bi].link_colours[k], bi, k});
+            colours = std::max<std::uint16_t>(colours, std::uint16_t(bodies[bi].link_colours[k] + 1));
+        }
+    std::stable_sort(recs.begin(), recs.end(), [](const Rec& a, const Rec& b) { return a.colour < b.colour; });
+
+    constraints::LinkArrays old = std::move(links);
+    links = {};
+    links.resize(recs.size());
+    colour_begin.assign(std::size_t(colours) + 1, 0);
+    for (std::size_t k = 0; k < recs.size(); ++k) {
+        BodyRec& b = bodies[recs[k].body];
+        const Link& l = b.settings.cage.links[recs[k].local];
+        links.a[k] = b.first + l[0];
+        links.b[k] = b.first + l[1];
+        std::uint32_t old_slot = recs[k].local < b.link_slot.size() ? b.link_slot[recs[k].local] : UINT32_MAX;
+        if (old_slot != UINT32_MAX) {
+            links.rest[k] = old.rest[old_slot];
+        } else {
+            links.rest[k] = length(b.settings.cage.positions[l[0]] - b.settings.cage.positions[l[1]]);
+        }
+        links.compliance[k] = b.settings.link_compliance;
+        colour_begin[recs[k].colour + 1] = std::uint32_t(k + 1);
+    }
+    // Colours a body does not use leave gaps: carry the running end forward.
+    for (std::size_t c = 1; c < colour_begin.size(); ++c) colour_begin[c] = std::max(colour_begin[c], colour_begin[c - 1]);
+    // Slot maps after the fill, so the loop above could read the previous layout.
+    for (auto& b : bodies) b.link_slot.assign(b.link_colours.size(), UINT32_MAX);
+    for (std::size_t k = 0; k < recs.size(); ++k) bodies[recs[k].body].link_slot[recs[k].local] = std::uint32_t(k);
+    colour_order.resize(colours);
+    colour_order_seeded = UINT64_MAX;
+}
+
+void World::State::substep(float h) {
+    const Vec3 g = settings.gravity;
+    const std::size_t n = x.size();
+    const float inv_h = 1.0f / h, inv_h2 = inv_h * inv_h;
+    const double hd = h, inv_hd = 1.0 / hd;
+    auto t0 = std::chrono::steady_clock::now();
+
+    // 1. Predict (position Verlet with the velocity kept explicitly).
+    exec->parallel_for(n, kParticleGrain, [&](std::size_t b, std::size_t e) {
+        for (std::size_t i = b; i < e; ++i) {
+            x_prev[i] = x[i];
+            if (x[i].w == 0) {
+                v[i] = {};
+                continue;
+            }
+            v[i] += g * h;
+            // In double, so (x - x_prev) / h gives v back to 1e-16: a float product here
+            // scaled every velocity by fl(h) fl(1/h) != 1 each substep, a drift of 1e-4 a second.
+            x[i].x += double(v[i].x) * hd, x[i].y += double(v[i].y) * hd, x[i].z += double(v[i].z) * hd;
+        }
+    });
+    auto t1 = std::chrono::steady_clock::now();
+    timings.integrate_ms += std::chrono::duration<double, std::milli>(t1 - t0).count();
+
+    // 2. Project. The colour sequence is reshuffled every substep from the seed and the
+    // substep counter: a fixed structured order was measured to amplify rounding noise.
+    const bool symmetric = settings.sweep == Sweep::symmetric;
+    if (!symmetric || colour_order_seeded != substep_counter_seed_key()) {
+        // Symmetric sweeps keep one order, drawn once from the seed; shuffled sweeps draw a
+        // new one every substep from the seed and the substep counter.
+        std::iota(colour_order.begin(), colour_order.end(), 0u);
+        std::uint64_t rng = settings.seed ^ (symmetric ? 0 : substep_counter * 0xd1b54a32d192ed03ull);
+        for (std::size_t i = colour_order.size(); i > 1; --i)
+            std::swap(colour_order[i - 1], colour_order[splitmix64(rng) % i]);
+        colour_order_seeded = substep_counter_seed_key();
+    }
+    const bool with_lambda = settings.iterations > 1;
+    if (with_lambda) std::fill(links.lambda.begin(), links.lambda.end(), 0.0f);
+
+    collision::ParticleMaterial mat{radius.data(), body_of.data(), body_friction.data(), body_restitution.data()};
+    contacts.begin_substep(n);
+    for (int it = 0; it < settings.iterations; ++it) {
+        auto c0 = std::chrono::steady_clock::now();
+        auto sweep_colour = [&](std::uint32_t c) {
+            const std::size_t b = colour_begin[c], e = colour_begin[c + 1];
+            if (b == e) return;
+            exec->parallel_for(e - b, kLinkGrain, [&](std::size_t lb, std::size_t le) {
+                constraints::project_links(x.data(), links, inv_h2, b + lb, b + le, with_lambda);
+            });
+        };
+        for (std::uint32_t c : colour_order) sweep_colour(c);
+        if (symmetric)
+            for (auto c = colour_order.rbegin(); c != colour_order.rend(); ++c) sweep_colour(*c);
+        auto c1 = std::chrono::steady_clock::now();
+        timings.constraints_ms += std::chrono::duration<double, std::milli>(c1 - c0).count();
+        if (!colliders.empty())
+            collision::solve_contacts(x.data(), x_prev.data(), v.data(), mat, colliders, 0, n, contacts);
+        constraints::apply_pins(x.data(), pins);
+        timings.collision_ms += ms_since(c1);
+    }
+
+    // 3. Velocities from positions, then the contact velocity pass and damping.
+    auto t2 = std::chrono::steady_clock::now();
+    exec->parallel_for(n, kParticleGrain, [&](std::size_t b, std::size_t e) {
+        for (std::size_t i = b; i < e; ++i) {
+            if (x[i].w == 0) continue;
+            const double f = inv_hd * double(body_damping_factor[body_of[i]]);
+            v[i] = {float((x[i].x - x_prev[i].x) * f), float((x[i].y - x_prev[i].y) * f), float((x[i].z - x_prev[i].z) * f)};
+        }
+    });
+    collision::contact_velocities(v.data(), contacts, h, length(g));
+    timings.integrate_ms += ms_since(t2);
+    ++substep_counter;
+}
+
+World::World(const WorldSettings& settings) : s_(std::make_unique<State>()) {
+    if (settings.substeps < 1) fail("substeps must be >= 1");
+    if (settings.iterations < 1) fail("iterations must be >= 1");
+    if (!is_finite(settings.gravity)) fail("gravity must be finite");
+    s_->settings = settings;
+}
+
+World::~World() = default;
+World::World(World&&) noexcept = default;
+World& World::operator=(World&&) noexcept = default;
+
+BodyId World::add_body(const BodySettings& body) {
+    const Cage& c = body.cage;
+    const std::size_t n = c.positions.size();
+    if (n == 0) fail("body '" + body.name + "' has no particles");
+    if (s_->x.size() + n > (std::size_t(1) << 26)) fail("too many particles in the world");
+    for (std::size_t i = 0; i < n; ++i)
+        if (!is_finite(c.positions[i])) fail("body '" + body.name + "': particle " + std::to_string(i) + " is not finite");
+    if (!c.masses.empty()) {
+        if (c.masses.size() != n) fail("body '" + body.name + "': masses must have one entry per particle");
+        for (float m : c.masses)
+            if (!(m > 0) || !std::isfinite(m)) fail("body '" + body.name + "': particle masses must be > 0");
+    } else if (!(body.mass > 0) || !std::isfinite(body.mass)) {
+        fail("body '" + body.name + "': mass must be > 0");
+    }
+    if (!(body.radius >= 0) || !std::isfinite(body.radius)) fail("body '" + body.name + "': radius must be >= 0");
+    if (!is_finite(body.velocity)) fail("body '" + body.name + "': velocity must be finite");
+    if (!(body.friction >= 0) || !std::isfinite(body.friction)) fail("body '" + body.name + "': friction must be >= 0");
+    if (!(body.restitution >= 0 && body.restitution <= 1)) fail("body '" + body.name + "': restitution must be in [0, 1]");
+    if (!(body.damping >= 0) || !std::isfinite(body.damping)) fail("body '" + body.name + "': damping must be >= 0");
+    if (!(body.link_compliance >= 0) || !std::isfinite(body.link_compliance))
+        fail("body '" + body.name + "': link compliance must be >= 0");
+    for (auto& l : c.links)
+        if (l[0] >= n || l[1] >= n || l[0] == l[1])
+            fail("body '" + body.name + "': link [" + std::to_string(l[0]) + ", " + std::to_string(l[1]) +
+                 "] needs two different particles in [0, " + std::to_string(n) + ")");
+    if (!c.link_colours.empty() && c.link_colours.size() != c.links.size())
+        fail("body '" + body.name + "': link_colours must have one entry per link");
+    for (auto f : body.fixed)
+        if (f >= n) fail("body '" + body.name + "': fixed particle " + std::to_string(f) + " out of range");
+
+    std::vector<std::uint16_t> colours = c.link_colours.empty() ? cage::colour_links(c.links, n) : c.link_colours;
+    if (!c.link_colours.empty()) {
+        // A given colouring must be valid: links of one colour share no particle.
+        std::vector<std::uint32_t> seen(n, UINT32_MAX);
+        std::vector<std::size_t> order(c.links.size());
+        std::iota(order.begin(), order.end(), 0);
+        std::stable_sort(order.begin(), order.end(), [&](auto a, auto b) { return colours[a] < colours[b]; });
+        for (auto k : order)
+            for (auto p : c.links[k]) {
+                if (seen[p] == colours[k]) fail("body '" + body.name + "': link_colours puts two links of one particle in one colour");
+                seen[p] = colours[k];
+            }
+    }
+
+    // All checks passed: from here on nothing throws but allocation.
+    State& s = *s_;
+    const auto index = std::uint32_t(s.bodies.size());
+    State::BodyRec rec;
+    rec.settings = body;
+    rec.first = std::uint32_t(s.x.size());
+    rec.count = std::uint32_t(n);
+    rec.link_colours = std::move(colours);
+    std::vector<bool> pinned(n, false);
+    for (auto f : body.fixed) pinned[f] = true;
+    for (std::size_t i = 0; i < n; ++i) {
+        float m = c.masses.empty() ? body.mass / float(n) : c.masses[i];
+        rec.mass += m;
+        Vec3 p = c.positions[i];
+        s.x.push_back({p.x, p.y, p.z, pinned[i] ? 0.0f : 1.0f / m, 0.0f});
+        s.x_prev.push_back(s.x.back());
+        s.v.push_back(pinned[i] ? Vec3{} : body.velocity);
+        s.mass.push_back(m);
+        s.radius.push_back(body.radius);
+        s.body_of.push_back(index);
+        if (pinned[i]) {
+            s.pins.particle.push_back(rec.first + std::uint32_t(i));
+            s.pins.target.push_back(p);
+        }
+    }
+    s.body_friction.push_back(body.friction);
+    s.body_restitution.push_back(body.restitution);
+    s.body_damping_factor.push_back(1.0f);
+    s.bodies.push_back(std::move(rec));
+    s.rebuild_links();
+    s.contacts.list.reserve(s.x.size());
+    return {index, s.bodies.back().generation};
+}
+
+ColliderId World::add_collider(const ColliderSettings& collider) {
+    if (const char* why = collision::validate_shape(collider.shape)) fail(why);
+    if (!(collider.friction >= 0) || !std::isfinite(collider.friction)) fail("collider friction must be >= 0");
+    if (!(collider.restitution >= 0 && collider.restitution <= 1)) fail("collider restitution must be in [0, 1]");
+    State& s = *s_;
+    s.collider_settings.push_back(collider);
+    s.colliders.push_back(collision::make_collider(collider));
+    s.collider_generation.push_back(1);
+    return {std::uint32_t(s.colliders.size() - 1), 1};
+}
+
+void World::step(float dt) {
+    if (!(dt > 0) || !std::isfinite(dt)) fail("step: dt must be a finite number > 0, got " + std::to_string(dt));
+    State& s = *s_;
+    s.timings = {};
+    const float h = dt / float(s.settings.substeps);
+    for (std::size_t b = 0; b < s.bodies.size(); ++b)
+        s.body_damping_factor[b] = std::exp(-s.bodies[b].settings.damping * h);
+    for (int i = 0; i < s.settings.substeps; ++i) s.substep(h);
+    s.time += double(dt);
+}
+
+void World::set_executor(TaskExecutor* executor) { s_->exec = executor ? executor : &s_->serial; }
+void World::set_substeps(int substeps) {
+    if (substeps < 1) fail("substeps must be >= 1");
+    s_->settings.substeps = substeps;
+}
+void World::set_iterations(int iterations) {
+    if (iterations < 1) fail("iterations must be >= 1");
+    s_->settings.iterations = iterations;
+}
+const WorldSettings& World::settings() const { return s_->settings; }
+double World::time() const { return s_->time; }
+std::size_t World::body_count() const { return s_->bodies.size(); }
+std::size_t World::collider_count() const { return s_->colliders.size(); }
+std::size_t World::particle_count() const { return s_->x.size(); }
+std::size_t World::link_count() const { return s_->links.size(); }
+
+BodyId World::body_at(std::size_t i) const {
+    if (i >= s_->bodies.size()) fail("body index out of range");
+    return {std::uint32_t(i), s_->bodies[i].generation};
+}
+ColliderId World::collider_at(std::size_t i) const {
+    if (i >= s_->colliders.size()) fail("collider index out of range");
+    return {std::uint32_t(i), s_->collider_generation[i]};
+}
+const BodySettings& World::body_settings(BodyId id) const { return s_->body(id).settings; }
+const ColliderSettings& World::collider_settings(ColliderId id) const {
+    if (id.is_null() || id.index >= s_->colliders.size() || s_->collider_generation[id.index] != id.generation)
+        fail("invalid collider id");
+    return s_->collider_settings[id.index];
+}
+std::size_t World::particle_count(BodyId id) const { return s_->body(id).count; }
+
+std::vector<Vec3> World::positions(BodyId id) const {
+    const auto& b = s_->body(id);
+    std::vector<Vec3> out(b.count);
+    for (std::uint32_t i = 0; i < b.count; ++i) out[i] = xyz(s_->x[b.first + i]);
+    return out;
+}
+std::vector<Vec3> World::velocities(BodyId id) const {
+    const auto& b = s_->body(id);
+    return {s_->v.begin() + b.first, s_->v.begin() + b.first + b.count};
+}
+std::vector<Link> World::links(BodyId id) const { return s_->body(id).settings.cage.links; }
+std::vector<float> World::link_strains(BodyId id) const {
+    const auto& b = s_->body(id);
+    std::vector<float> out(b.link_slot.size());
+    for (std::size_t k = 0; k < out.size(); ++k) {
+        std::uint32_t slot = b.link_slot[k];
+        float d = s_->links.rest[slot];
+        float len = length(diff(s_->x[s_->links.a[slot]], s_->x[s_->links.b[slot]]));
+        out[k] = d > 0 ? (len - d) / d : 0.0f;
+    }
+    return out;
+}
+Vec3 World::position(BodyId id, std::uint32_t particle) const {
+    const auto& b = s_->body(id);
+    if (particle >= b.count) fail("particle index out of range");
+    return xyz(s_->x[b.first + particle]);
+}
+Vec3 World::center_of_mass(BodyId id) const {
+    const auto& b = s_->body(id);
+    double sx = 0, sy = 0, sz = 0, m = 0;
+    for (std::uint32_t i = b.first; i < b.first + b.count; ++i) {
+        double mi = s_->mass[i];
+        sx += mi * s_->x[i].x, sy += mi * s_->x[i].y, sz += mi * s_->x[i].z, m += mi;
+    }
+    return {float(sx / m), float(sy / m), float(sz / m)};
+}
+Vec3 World::linear_momentum(BodyId id) const {
+    const auto& b = s_->body(id);
+    double sx = 0, sy = 0, sz = 0;
+    for (std::uint32_t i = b.first; i < b.first + b.count; ++i) {
+        double mi = s_->mass[i];
+        sx += mi * s_->v[i].x, sy += mi * s_->v[i].y, sz += mi * s_->v[i].z;
+    }
+    return {float(sx), float(sy), float(sz)};
+}
+Vec3 World::mean_velocity(BodyId id) const { return linear_momentum(id) / s_->body(id).mass; }
+float World::mass(BodyId id) const { return s_->body(id).mass; }
+Aabb World::aabb(BodyId id) const {
+    const auto& b = s_->body(id);
+    Aabb box{xyz(s_->x[b.first]), xyz(s_->x[b.first])};
+    for (std::uint32_t i = b.first; i < b.first + b.count; ++i) {
+        box.min = vmin(box.min, xyz(s_->x[i]));
+        box.max = vmax(box.max, xyz(s_->x[i]));
+    }
+    return box;
+}
+double World::kinetic_energy() const {
+    double e = 0;
+    for (std::size_t i = 0; i < s_->x.size(); ++i)
+        if (s_->x[i].w > 0) e += 0.5 * double(s_->mass[i]) * double(length2(s_->v[i]));
+    return e;
+}
+float World::max_penetration() const {
+    return collision::max_penetration(s_->x.data(), s_->radius.data(), s_->colliders, 0, s_->x.size());
+}
+std::optional<NonFinite> World::find_non_finite() const {
+    for (std::size_t i = 0; i < s_->x.size(); ++i)
+        if (!is_finite(xyz(s_->x[i])) || !is_finite(s_->v[i])) {
+            std::uint32_t b = s_->body_of[i];
+            return NonFinite{{b, s_->bodies[b].generation}, std::uint32_t(i - s_->bodies[b].first)};
+        }
+    return std::nullopt;
+}
+const StepTimings& World::last_step_timings() const { return s_->timings; }
+
+void World::set_position(BodyId id, std::uint32_t particle, Vec3 p, bool reset_velocity) {
+    const auto& b = s_->body(id);
+    if (particle >= b.count) fail("particle index out of range");
+    if (!is_finite(p)) fail("set_position: position must be finite");
+    P4& q = s_->x[b.first + particle];
+    set_xyz(q, p);
+    s_->x_prev[b.first + particle] = q;
+    if (reset_velocity) s_->v[b.first + particle] = {};
+}
+
+}  // namespace pbdeform

@@ -1,0 +1,579 @@
+#include "pbdeform/scene.h"
+
+#include <cmath>
+#include <fstream>
+#include <functional>
+#include <initializer_list>
+#include <limits>
+#include <map>
+#include <set>
+#include <sstream>
+
+#include <nlohmann/json.hpp>
+
+#include "pbdeform/cage.h"
+
+namespace pbdeform::io {
+
+namespace {
+
+using json = nlohmann::json;
+
+constexpr std::int64_t kMaxParticles = std::int64_t(1) << 24;
+
+std::string escape_pointer_token(const std::string& key) {
+    std::string out;
+    for (char c : key) {
+        if (c == '~') out += "~0";
+        else if (c == '/') out += "~1";
+        else out += c;
+    }
+    return out;
+}
+
+std::string describe(const json& v) {
+    switch (v.type()) {
+        case json::value_t::null: return "null";
+        case json::value_t::boolean: return v.get<bool>() ? "true" : "false";
+        case json::value_t::string: {
+            std::string s = v.get<std::string>();
+            if (s.size() > 40) s = s.substr(0, 40) + "...";
+            return "the string \"" + s + "\"";
+        }
+        case json::value_t::array: return "an array of " + std::to_string(v.size());
+        case json::value_t::object: return "an object";
+        default: return v.dump();
+    }
+}
+
+struct Keys {
+    std::initializer_list<const char*> allowed;
+    // key -> the issue that brings it
+    std::initializer_list<std::pair<const char*, const char*>> later = {};
+};
+
+class Reader {
+public:
+    Reader(std::string file, std::vector<std::string>& errors) : file_(std::move(file)), errors_(errors) {}
+
+    void error(const std::string& ptr, const std::string& what) {
+        errors_.push_back(file_ + ": " + (ptr.empty() ? std::string("/") : ptr) + ": " + what);
+    }
+    std::size_t error_count() const { return errors_.size(); }
+
+    static std::string child(const std::string& ptr, const std::string& key) { return ptr + "/" + escape_pointer_token(key); }
+    static std::string child(const std::string& ptr, std::size_t i) { return ptr + "/" + std::to_string(i); }
+
+    // Objects: unknown keys are errors (unless they start with '_'); keys of later
+    // features are parsed and refused with a clear message.
+    bool object(const json& v, const std::string& ptr, const Keys& keys) {
+        if (!v.is_object()) {
+            error(ptr, "expected an object, found " + describe(v));
+            return false;
+        }
+        for (auto it = v.begin(); it != v.end(); ++it) {
+            const std::string& k = it.key();
+            if (!k.empty() && k[0] == '_') continue;
+            bool known = false;
+            for (const char* a : keys.allowed) known |= k == a;
+            if (known) continue;
+            bool later = false;
+            for (auto [name, issue] : keys.later)
+                if (k == name) {
+                    error(child(ptr, k), std::string("not supported yet (") + issue + "); remove the key");
+                    later = true;
+                }
+            if (!later) {
+                std::string list;
+                for (const char* a : keys.allowed) list += std::string(list.empty() ? "" : ", ") + a;
+                error(child(ptr, k), "unknown key; expected one of: " + list);
+            }
+        }
+        return true;
+    }
+
+    std::optional<double> number(const json& v, const std::string& ptr, const char* expected,
+                                 const std::function<bool(double)>& ok = nullptr) {
+        if (!v.is_number()) {
+            error(ptr, std::string("expected ") + expected + ", found " + describe(v));
+            return std::nullopt;
+        }
+        double x = v.get<double>();
+        if (!std::isfinite(x) || (ok && !ok(x))) {
+            error(ptr, std::string("expected ") + expected + ", found " + describe(v));
+            return std::nullopt;
+        }
+        return x;
+    }
+
+    std::optional<std::int64_t> integer(const json& v, const std::string& ptr, const char* expected,
+                                        const std::function<bool(std::int64_t)>& ok = nullptr) {
+        bool integral = v.is_number_integer() ||
+                        (v.is_number_float() && std::isfinite(v.get<double>()) &&
+                         std::floor(v.get<double>()) == v.get<double>() && std::fabs(v.get<double>()) < 9e15);
+        if (!integral) {
+            error(ptr, std::string("expected ") + expected + ", found " + describe(v));
+            return std::nullopt;
+        }
+        std::int64_t x = v.is_number_float() ? std::int64_t(v.get<double>())
+                         : v.is_number_unsigned() ? std::int64_t(std::min<std::uint64_t>(v.get<std::uint64_t>(), INT64_MAX))
+                                                  : v.get<std::int64_t>();
+        if (ok && !ok(x)) {
+            error(ptr, std::string("expected ") + expected + ", found " + describe(v));
+            return std::nullopt;
+        }
+        return x;
+    }
+
+    std::optional<Vec3> vec3(const json& v, const std::string& ptr, const char* expected = "an array of 3 numbers") {
+        if (!v.is_array() || v.size() != 3) {
+            error(ptr, std::string("expected ") + expected + ", found " + describe(v));
+            return std::nullopt;
+        }
+        Vec3 out;
+        bool good = true;
+        for (int i = 0; i < 3; ++i) {
+            auto x = number(v[i], child(ptr, std::size_t(i)), "a finite number");
+            if (x) out[i] = float(*x);
+            else good = false;
+        }
+        if (good && !is_finite(out)) {
+            error(ptr, "expected numbers within float range, found " + v.dump());
+            return std::nullopt;
+        }
+        return good ? std::optional<Vec3>(out) : std::nullopt;
+    }
+
+    // Reads obj[key] into out when present; returns false only on an error.
+    template <class F>
+    void optional(const json& obj, const std::string& ptr, const char* key, F&& read) {
+        auto it = obj.find(key);
+        if (it != obj.end()) read(*it, child(ptr, key));
+    }
+    template <class F>
+    bool required(const json& obj, const std::string& ptr, const char* key, const char* expected, F&& read) {
+        auto it = obj.find(key);
+        if (it == obj.end()) {
+            error(child(ptr, key), std::string("missing key; expected ") + expected);
+            return false;
+        }
+        read(*it, child(ptr, key));
+        return true;
+    }
+
+private:
+    std::string file_;
+    std::vector<std::string>& errors_;
+};
+
+void set_float(Reader& r, const json& v, const std::string& p, float& out, const char* expected,
+               const std::function<bool(double)>& ok) {
+    if (auto x = r.number(v, p, expected, ok)) {
+        if (std::fabs(*x) > double(std::numeric_limits<float>::max())) r.error(p, std::string("expected ") + expected + ", found " + v.dump());
+        else out = float(*x);
+    }
+}
+
+auto positive = [](double x) { return x > 0; };
+auto non_negative = [](double x) { return x >= 0; };
+auto unit_interval = [](double x) { return x >= 0 && x <= 1; };
+
+void read_solver(Reader& r, const json& v, const std::string& ptr, SolverSettings& s) {
+    if (!r.object(v, ptr, {{"dt", "substeps", "iterations", "gravity", "threads", "sweep", "seed"}})) return;
+    r.optional(v, ptr, "sweep", [&](const json& x, const std::string& p) {
+        if (x == "shuffled") s.sweep = Sweep::shuffled;
+        else if (x == "symmetric") s.sweep = Sweep::symmetric;
+        else r.error(p, "expected \"shuffled\" or \"symmetric\", found " + describe(x));
+    });
+    r.optional(v, ptr, "seed", [&](const json& x, const std::string& p) {
+        if (auto n = r.integer(x, p, "an integer >= 0", [](auto m) { return m >= 0; })) s.seed = std::uint64_t(*n);
+    });
+    r.optional(v, ptr, "dt", [&](const json& x, const std::string& p) {
+        set_float(r, x, p, s.dt, "a time step in seconds > 0", positive);
+    });
+    r.optional(v, ptr, "substeps", [&](const json& x, const std::string& p) {
+        if (auto n = r.integer(x, p, "an integer >= 1 (and at most 10000)", [](auto m) { return m >= 1 && m <= 10000; }))
+            s.substeps = int(*n);
+    });
+    r.optional(v, ptr, "iterations", [&](const json& x, const std::string& p) {
+        if (auto n = r.integer(x, p, "an integer >= 1 (and at most 1000)", [](auto m) { return m >= 1 && m <= 1000; }))
+            s.iterations = int(*n);
+    });
+    r.optional(v, ptr, "gravity", [&](const json& x, const std::string& p) {
+        if (auto g = r.vec3(x, p)) s.gravity = *g;
+    });
+    r.optional(v, ptr, "threads", [&](const json& x, const std::string& p) {
+        if (auto n = r.integer(x, p, "an integer >= 0 (0: all cores)", [](auto m) { return m >= 0 && m <= 1024; }))
+            s.threads = int(*n);
+    });
+}
+
+bool inside(Vec3 p, Vec3 lo, Vec3 hi) {
+    return p.x >= lo.x && p.y >= lo.y && p.z >= lo.z && p.x <= hi.x && p.y <= hi.y && p.z <= hi.z;
+}
+
+void read_body(Reader& r, const json& v, const std::string& ptr, std::size_t index, BodySettings& b) {
+    if (!r.object(v, ptr,
+                  {{"name", "lattice", "particles", "mass", "radius", "velocity", "friction", "restitution", "damping",
+                    "pin", "fixed", "links"},
+                   {{"mesh_cage", "issue 5, render meshes"}, {"tets", "issue 4, tetrahedral bodies"},
+                    {"skin", "issue 5, skinning"}}}))
+        return;
+    const std::size_t errors_before = r.error_count();
+    b.name = "body" + std::to_string(index);
+    r.optional(v, ptr, "name", [&](const json& x, const std::string& p) {
+        if (!x.is_string() || x.get<std::string>().empty()) r.error(p, "expected a non-empty string, found " + describe(x));
+        else b.name = x.get<std::string>();
+    });
+
+    // Shape source: exactly one.
+    int sources = int(v.contains("lattice")) + int(v.contains("particles")) + int(v.contains("mesh_cage"));
+    if (sources == 0) r.error(ptr, "expected exactly one shape source (\"lattice\", \"particles\" or \"mesh_cage\"), found none");
+    if (sources > 1) r.error(ptr, "expected exactly one shape source (\"lattice\", \"particles\" or \"mesh_cage\"), found " + std::to_string(sources));
+
+    bool is_lattice = false;
+    float spacing = 0;
+    Vec3 lo, hi;
+    bool shape_ok = false;
+    if (sources == 1 && v.contains("lattice")) {
+        const std::string p = Reader::child(ptr, "lattice");
+        const json& l = v["lattice"];
+        if (r.object(l, p, {{"min", "max", "spacing"}})) {
+            std::optional<Vec3> mn, mx;
+            std::optional<double> sp;
+            r.required(l, p, "min", "an array of 3 numbers", [&](const json& x, const std::string& q) { mn = r.vec3(x, q); });
+            r.required(l, p, "max", "an array of 3 numbers", [&](const json& x, const std::string& q) { mx = r.vec3(x, q); });
+            r.required(l, p, "spacing", "a spacing in metres > 0", [&](const json& x, const std::string& q) {
+                sp = r.number(x, q, "a spacing in metres > 0", positive);
+            });
+            if (mn && mx && sp) {
+                bool ordered = true;
+                for (int a = 0; a < 3; ++a)
+                    if ((*mx)[a] < (*mn)[a]) ordered = false;
+                if (!ordered) {
+                    r.error(Reader::child(p, "max"), "expected max >= min on every axis, found max " + l["max"].dump() +
+                                                         " and min " + l["min"].dump());
+                } else {
+                    double count = 1;
+                    for (int a = 0; a < 3; ++a) count *= std::round((double((*mx)[a]) - (*mn)[a]) / *sp) + 1;
+                    if (count > double(kMaxParticles)) {
+                        std::ostringstream os;
+                        os << "expected a lattice of at most " << kMaxParticles << " particles, found " << std::llround(std::min(count, 1e18))
+                           << " (about " << std::llround(std::min(count * 200 / 1e9, 1e12)) << " GB); raise the spacing";
+                        r.error(Reader::child(p, "spacing"), os.str());
+                    } else {
+                        is_lattice = true, shape_ok = true;
+                        spacing = float(*sp), lo = *mn, hi = *mx;
+                    }
+                }
+            }
+        }
+    } else if (sources == 1 && v.contains("particles")) {
+        const std::string p = Reader::child(ptr, "particles");
+        const json& pj = v["particles"];
+        if (r.object(pj, p, {{"positions", "masses"}})) {
+            r.required(pj, p, "positions", "an array of [x, y, z]", [&](const json& x, const std::string& q) {
+                if (!x.is_array()) return r.error(q, "expected an array of [x, y, z], found " + describe(x));
+                if (x.empty()) return r.error(q, "expected at least one particle, found an empty array");
+                if (std::int64_t(x.size()) > kMaxParticles) return r.error(q, "expected at most 16777216 particles");
+                bool good = true;
+                b.cage.positions.reserve(x.size());
+                for (std::size_t i = 0; i < x.size(); ++i) {
+                    auto pos = r.vec3(x[i], Reader::child(q, i));
+                    if (pos) b.cage.positions.push_back(*pos);
+                    else good = false;
+                }
+                shape_ok = good;
+            });
+            r.optional(pj, p, "masses", [&](const json& x, const std::string& q) {
+                if (!x.is_array()) return r.error(q, "expected an array of masses in kg, found " + describe(x));
+                if (pj.contains("positions") && pj["positions"].is_array() && x.size() != pj["positions"].size())
+                    return r.error(q, "expected one mass per particle (" + std::to_string(pj["positions"].size()) +
+                                          "), found " + std::to_string(x.size()));
+                for (std::size_t i = 0; i < x.size(); ++i) {
+                    float m = 0;
+                    set_float(r, x[i], Reader::child(q, i), m, "a mass in kg > 0", positive);
+                    b.cage.masses.push_back(m);
+                }
+            });
+            if (pj.contains("masses") && v.contains("mass"))
+                r.error(Reader::child(ptr, "mass"), "expected either \"mass\" or \"particles/masses\", found both");
+        }
+    }
+
+    r.optional(v, ptr, "mass", [&](const json& x, const std::string& p) {
+        set_float(r, x, p, b.mass, "a total mass in kg > 0", positive);
+    });
+    b.radius = is_lattice ? spacing / 2 : 0.01f;
+    r.optional(v, ptr, "radius", [&](const json& x, const std::string& p) {
+        set_float(r, x, p, b.radius, "a contact radius in metres >= 0", non_negative);
+    });
+    r.optional(v, ptr, "velocity", [&](const json& x, const std::string& p) {
+        if (auto u = r.vec3(x, p)) b.velocity = *u;
+    });
+    r.optional(v, ptr, "friction", [&](const json& x, const std::string& p) {
+        set_float(r, x, p, b.friction, "a friction coefficient >= 0", non_negative);
+    });
+    r.optional(v, ptr, "restitution", [&](const json& x, const std::string& p) {
+        set_float(r, x, p, b.restitution, "a restitution in [0, 1]", unit_interval);
+    });
+    r.optional(v, ptr, "damping", [&](const json& x, const std::string& p) {
+        set_float(r, x, p, b.damping, "a damping rate in 1/s >= 0", non_negative);
+    });
+
+    if (shape_ok && is_lattice) {
+        int hood = 0;
+        if (v.contains("links") && v["links"].is_object() && v["links"].contains("neighbourhood")) {
+            auto n = r.integer(v["links"]["neighbourhood"], Reader::child(Reader::child(ptr, "links"), "neighbourhood"),
+                               "6, 18 or 26", [](auto m) { return m == 6 || m == 18 || m == 26; });
+            hood = n ? int(*n) : 0;
+        }
+        Cage c = cage::lattice(lo, hi, spacing, hood);
+        c.masses = std::move(b.cage.masses);
+        b.cage = std::move(c);
+    }
+    const std::size_t n = b.cage.positions.size();
+
+    r.optional(v, ptr, "links", [&](const json& x, const std::string& p) {
+        if (!r.object(x, p, {{"neighbourhood", "pairs", "compliance"},
+                             {{"plastic", "issue 4, plasticity"}, {"break", "issue 4, breaking"}}}))
+            return;
+        if (x.contains("neighbourhood") && !is_lattice && shape_ok)
+            r.error(Reader::child(p, "neighbourhood"), "expected \"pairs\": a neighbourhood needs a lattice or mesh_cage shape");
+        if (x.contains("neighbourhood") && x.contains("pairs"))
+            r.error(Reader::child(p, "pairs"), "expected either \"neighbourhood\" or \"pairs\", found both");
+        r.optional(x, p, "compliance", [&](const json& c, const std::string& q) {
+            set_float(r, c, q, b.link_compliance, "a compliance in m/N >= 0", non_negative);
+        });
+        r.optional(x, p, "pairs", [&](const json& pairs, const std::string& q) {
+            if (!pairs.is_array()) return r.error(q, "expected an array of [i, j] particle index pairs, found " + describe(pairs));
+            if (x.contains("neighbourhood")) return;
+            for (std::size_t k = 0; k < pairs.size(); ++k) {
+                const json& pr = pairs[k];
+                const std::string pk = Reader::child(q, k);
+                if (!pr.is_array() || pr.size() != 2) {
+                    r.error(pk, "expected a pair [i, j] of particle indices, found " + describe(pr));
+                    continue;
+                }
+                std::string range = "a particle index in [0, " + std::to_string(n) + ")";
+                auto i = r.integer(pr[0], Reader::child(pk, std::size_t(0)), range.c_str(), [&](auto x_) { return x_ >= 0 && std::size_t(x_) < n; });
+                auto j = r.integer(pr[1], Reader::child(pk, std::size_t(1)), range.c_str(), [&](auto x_) { return x_ >= 0 && std::size_t(x_) < n; });
+                if (i && j && *i == *j) {
+                    r.error(pk, "expected two different particles, found [" + std::to_string(*i) + ", " + std::to_string(*j) + "]");
+                    continue;
+                }
+                if (i && j) b.cage.links.push_back({std::uint32_t(*i), std::uint32_t(*j)});
+            }
+        });
+    });
+
+    std::set<std::uint32_t> fixed;
+    r.optional(v, ptr, "fixed", [&](const json& x, const std::string& p) {
+        if (!x.is_array()) return r.error(p, "expected an array of particle indices, found " + describe(x));
+        std::string range = "a particle index in [0, " + std::to_string(n) + ")";
+        for (std::size_t k = 0; k < x.size(); ++k)
+            if (auto i = r.integer(x[k], Reader::child(p, k), range.c_str(), [&](auto x_) { return x_ >= 0 && std::size_t(x_) < n; }))
+                fixed.insert(std::uint32_t(*i));
+    });
+    r.optional(v, ptr, "pin", [&](const json& x, const std::string& p) {
+        if (!x.is_array()) return r.error(p, "expected an array of boxes {\"min\": [..], \"max\": [..]}, found " + describe(x));
+        for (std::size_t k = 0; k < x.size(); ++k) {
+            const std::string pk = Reader::child(p, k);
+            if (!r.object(x[k], pk, {{"min", "max"}})) continue;
+            std::optional<Vec3> mn, mx;
+            r.required(x[k], pk, "min", "an array of 3 numbers", [&](const json& y, const std::string& q) { mn = r.vec3(y, q); });
+            r.required(x[k], pk, "max", "an array of 3 numbers", [&](const json& y, const std::string& q) { mx = r.vec3(y, q); });
+            if (!mn || !mx) continue;
+            std::size_t hits = 0;
+            for (std::uint32_t i = 0; i < n; ++i)
+                if (inside(b.cage.positions[i], *mn, *mx)) fixed.insert(i), ++hits;
+            if (hits == 0 && shape_ok) r.error(pk, "expected a box holding at least one particle, found none inside");
+        }
+    });
+    b.fixed.assign(fixed.begin(), fixed.end());
+    if (r.error_count() != errors_before) b.cage = {};
+}
+
+void read_collider(Reader& r, const json& v, const std::string& ptr, SceneCollider& c) {
+    static const std::initializer_list<std::pair<const char*, const char*>> later = {
+        {"mass", "issue 3, dynamic rigid bodies"},        {"velocity", "issue 3, dynamic rigid bodies"},
+        {"angular_velocity", "issue 3, dynamic rigid bodies"}, {"spawn_time", "issue 3, dynamic rigid bodies"},
+        {"kinematic", "issue 3, kinematic colliders"}};
+    if (!v.is_object()) return r.error(ptr, "expected an object, found " + describe(v));
+    auto t = v.find("type");
+    if (t == v.end()) return r.error(Reader::child(ptr, "type"), "missing key; expected \"plane\", \"sphere\", \"box\", \"capsule\" or \"mesh\"");
+    if (!t->is_string()) return r.error(Reader::child(ptr, "type"), "expected \"plane\", \"sphere\", \"box\", \"capsule\" or \"mesh\", found " + describe(*t));
+    c.type = t->get<std::string>();
+    auto common = [&](const json& obj) {
+        r.optional(obj, ptr, "friction", [&](const json& x, const std::string& p) {
+            set_float(r, x, p, c.settings.friction, "a friction coefficient >= 0", non_negative);
+        });
+        r.optional(obj, ptr, "restitution", [&](const json& x, const std::string& p) {
+            set_float(r, x, p, c.settings.restitution, "a restitution in [0, 1]", unit_interval);
+        });
+    };
+    auto vec = [&](const char* key, Vec3& out) {
+        r.required(v, ptr, key, "an array of 3 numbers", [&](const json& x, const std::string& p) {
+            if (auto u = r.vec3(x, p)) out = *u;
+        });
+    };
+    auto radius = [&](float& out) {
+        r.required(v, ptr, "radius", "a radius in metres > 0", [&](const json& x, const std::string& p) {
+            set_float(r, x, p, out, "a radius in metres > 0", positive);
+        });
+    };
+    if (c.type == "plane") {
+        if (!r.object(v, ptr, {{"type", "normal", "offset", "friction", "restitution"}, later})) return;
+        Plane pl;
+        r.optional(v, ptr, "normal", [&](const json& x, const std::string& p) {
+            auto u = r.vec3(x, p);
+            if (u && length(*u) < 1e-6f) r.error(p, "expected a non-zero normal, found " + x.dump());
+            else if (u) pl.normal = normalize(*u);
+        });
+        r.optional(v, ptr, "offset", [&](const json& x, const std::string& p) {
+            set_float(r, x, p, pl.offset, "a finite offset in metres", nullptr);
+        });
+        c.settings.shape = pl;
+    } else if (c.type == "sphere") {
+        if (!r.object(v, ptr, {{"type", "center", "radius", "friction", "restitution"}, later})) return;
+        Sphere s;
+        vec("center", s.center);
+        radius(s.radius);
+        c.settings.shape = s;
+    } else if (c.type == "box") {
+        if (!r.object(v, ptr, {{"type", "center", "half_extents", "rotation", "friction", "restitution"}, later})) return;
+        Box b;
+        vec("center", b.center);
+        r.required(v, ptr, "half_extents", "an array of 3 numbers > 0", [&](const json& x, const std::string& p) {
+            auto u = r.vec3(x, p, "an array of 3 numbers > 0");
+            if (u && !(u->x > 0 && u->y > 0 && u->z > 0)) r.error(p, "expected an array of 3 numbers > 0, found " + x.dump());
+            else if (u) b.half_extents = *u;
+        });
+        r.optional(v, ptr, "rotation", [&](const json& x, const std::string& p) {
+            const char* want = "a unit quaternion [w, x, y, z]";
+            if (!x.is_array() || x.size() != 4) return r.error(p, std::string("expected ") + want + ", found " + describe(x));
+            float q[4];
+            for (std::size_t i = 0; i < 4; ++i) {
+                auto e = r.number(x[i], Reader::child(p, i), "a finite number");
+                if (!e) return;
+                q[i] = float(*e);
+            }
+            float norm = std::sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
+            if (!(std::fabs(norm - 1) <= 1e-3f)) return r.error(p, std::string("expected ") + want + ", found " + x.dump() + " of length " + std::to_string(norm));
+            b.rotation = normalize(Quat{q[0], q[1], q[2], q[3]});
+        });
+        c.settings.shape = b;
+    } else if (c.type == "capsule") {
+        if (!r.object(v, ptr, {{"type", "a", "b", "radius", "friction", "restitution"}, later})) return;
+        Capsule cp;
+        vec("a", cp.a);
+        vec("b", cp.b);
+        radius(cp.radius);
+        c.settings.shape = cp;
+    } else if (c.type == "mesh") {
+        return r.error(Reader::child(ptr, "type"), "mesh colliders are not supported yet (issue 3); use plane, sphere, box or capsule");
+    } else {
+        return r.error(Reader::child(ptr, "type"), "expected \"plane\", \"sphere\", \"box\", \"capsule\" or \"mesh\", found " + describe(*t));
+    }
+    common(v);
+}
+
+std::string syntax_error(const std::string& file, const std::string_view text, const json::exception& e) {
+    std::string msg = e.what();
+    // Drop nlohmann's "[json.exception.parse_error.101] parse error at line L, column C: ".
+    if (auto p = msg.find("] "); p != std::string::npos) msg = msg.substr(p + 2);
+    if (auto p = msg.find("column "); p != std::string::npos)
+        if (auto q = msg.find(": ", p); q != std::string::npos) msg = msg.substr(q + 2);
+    std::size_t byte = 0;
+    if (auto* pe = dynamic_cast<const json::parse_error*>(&e)) byte = pe->byte;
+    std::size_t line = 1, col = 1;
+    for (std::size_t i = 0; i + 1 < byte && i < text.size(); ++i) {
+        if (text[i] == '\n') ++line, col = 1;
+        else ++col;
+    }
+    return file + ": line " + std::to_string(line) + ", column " + std::to_string(col) + ": invalid JSON: " + msg;
+}
+
+}  // namespace
+
+SceneResult parse_scene(std::string_view text, const std::string& file, const std::filesystem::path& base_dir) {
+    SceneResult result;
+    json root;
+    try {
+        root = json::parse(text.begin(), text.end());
+    } catch (const json::exception& e) {
+        result.errors.push_back(syntax_error(file, text, e));
+        return result;
+    }
+    Reader r(file, result.errors);
+    Scene scene;
+    scene.file = base_dir;
+    if (!r.object(root, "", {{"format", "duration", "solver", "bodies", "colliders"}})) return result;
+    r.optional(root, "", "format", [&](const json& x, const std::string& p) {
+        if (!x.is_string() || x.get<std::string>() != "pbdeform/scene@1")
+            r.error(p, "expected \"pbdeform/scene@1\", found " + describe(x));
+    });
+    r.optional(root, "", "duration", [&](const json& x, const std::string& p) {
+        if (auto d = r.number(x, p, "a duration in seconds >= 0 (at most 1e6)", [](double x_) { return x_ >= 0 && x_ <= 1e6; }))
+            scene.duration = *d;
+    });
+    r.optional(root, "", "solver", [&](const json& x, const std::string& p) { read_solver(r, x, p, scene.solver); });
+    r.optional(root, "", "bodies", [&](const json& x, const std::string& p) {
+        if (!x.is_array()) return r.error(p, "expected an array of bodies, found " + describe(x));
+        std::int64_t total = 0;
+        std::map<std::string, std::size_t> names;
+        for (std::size_t i = 0; i < x.size(); ++i) {
+            BodySettings b;
+            read_body(r, x[i], Reader::child(p, i), i, b);
+            total += std::int64_t(b.cage.positions.size());
+            auto [it, fresh] = names.emplace(b.name, i);
+            if (!fresh) r.error(Reader::child(Reader::child(p, i), "name"), "expected a unique name, found \"" + b.name + "\" again (first at /bodies/" + std::to_string(it->second) + ")");
+            scene.bodies.push_back(std::move(b));
+        }
+        if (total > kMaxParticles) r.error(p, "expected at most 16777216 particles in all, found " + std::to_string(total));
+    });
+    r.optional(root, "", "colliders", [&](const json& x, const std::string& p) {
+        if (!x.is_array()) return r.error(p, "expected an array of colliders, found " + describe(x));
+        for (std::size_t i = 0; i < x.size(); ++i) {
+            SceneCollider c;
+            read_collider(r, x[i], Reader::child(p, i), c);
+            scene.colliders.push_back(std::move(c));
+        }
+    });
+    if (result.errors.empty()) result.scene = std::move(scene);
+    return result;
+}
+
+SceneResult load_scene(const std::filesystem::path& file) {
+    std::ifstream in(file, std::ios::binary);
+    if (!in) {
+        SceneResult r;
+        r.errors.push_back(file.string() + ": cannot open the file");
+        return r;
+    }
+    std::stringstream ss;
+    ss << in.rdbuf();
+    if (in.bad()) {
+        SceneResult r;
+        r.errors.push_back(file.string() + ": cannot read the file");
+        return r;
+    }
+    SceneResult r = parse_scene(ss.str(), file.string(), file.parent_path());
+    if (r.scene) r.scene->file = file;
+    return r;
+}
+
+World make_world(const Scene& scene) {
+    WorldSettings ws;
+    ws.substeps = scene.solver.substeps;
+    ws.iterations = scene.solver.iterations;
+    ws.gravity = scene.solver.gravity;
+    ws.sweep = scene.solver.sweep;
+    ws.seed = scene.solver.seed;
+    World world(ws);
+    for (const auto& b : scene.bodies) world.add_body(b);
+    for (const auto& c : scene.colliders) world.add_collider(c.settings);
+    return world;
+}
+
+}  // namespace pbdeform::io

@@ -1,0 +1,33 @@
+find_package(GTest REQUIRED)
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+include(GoogleTest)
+
+file(GLOB PBDEFORM_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+add_executable(pbdeform_tests ${PBDEFORM_TEST_SOURCES})
+target_compile_options(pbdeform_tests PRIVATE ${PBDEFORM_WARNINGS} ${PBDEFORM_FP_FLAGS})
+target_include_directories(pbdeform_tests PRIVATE ${PROJECT_SOURCE_DIR}/src)
+target_link_libraries(pbdeform_tests PRIVATE pbdeform GTest::gtest_main Eigen3::Eigen nlohmann_json::nlohmann_json)
+target_compile_definitions(pbdeform_tests PRIVATE
+  PBDEFORM_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  PBDEFORM_CLI="$<$<TARGET_EXISTS:pbdeform_cli>:$<TARGET_FILE:pbdeform_cli>>")
+if(TARGET pbdeform_cli)
+  add_dependencies(pbdeform_tests pbdeform_cli)
+endif()
+gtest_discover_tests(pbdeform_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+
+# The scene-format contract, checked on the built command with the shared checker when
+# this checkout sits beside ../shared.
+set(PBDEFORM_CONTRACT ${PROJECT_SOURCE_DIR}/../shared/tools/check-contract)
+if(TARGET pbdeform_cli AND EXISTS ${PBDEFORM_CONTRACT})
+  find_program(PYTHON3 python3)
+  if(PYTHON3)
+    add_test(NAME contract COMMAND ${PYTHON3} ${PBDEFORM_CONTRACT} $<TARGET_FILE:pbdeform_cli>)
+  endif()
+endif()
+
+# A consumer project configured and built against the installed package.
+add_test(NAME install_consumer
+  COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DBINARY_DIR=${PROJECT_BINARY_DIR}
+          -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/install_consumer -DCONFIG=$<CONFIG>
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/install_consumer/run.cmake)
+set_tests_properties(install_consumer PROPERTIES TIMEOUT 600)
