@@ -18,8 +18,6 @@ include(CMakePackageConfigHelpers)
 
 find_package(nlohmann_json 3.10 REQUIRED)
 find_package(TBB REQUIRED)
-find_package(tinyobjloader REQUIRED)
-find_package(TinyGLTF REQUIRED)
 find_package(nanoflann REQUIRED)
 
 # Warnings everywhere; determinism: no fused multiply-add contraction, so a result does
@@ -43,7 +41,7 @@ target_include_directories(pbdeform
   PRIVATE ${PROJECT_SOURCE_DIR}/src)
 target_compile_options(pbdeform PRIVATE ${PBDEFORM_WARNINGS} ${PBDEFORM_FP_FLAGS})
 target_link_libraries(pbdeform
-  PRIVATE nlohmann_json::nlohmann_json nanoflann::nanoflann tinyobjloader::tinyobjloader TinyGLTF::TinyGLTF
+  PRIVATE $<BUILD_INTERFACE:nlohmann_json::nlohmann_json> $<BUILD_INTERFACE:nanoflann::nanoflann>  # header-only
   PUBLIC TBB::tbb)
 set_target_properties(pbdeform PROPERTIES POSITION_INDEPENDENT_CODE ON EXPORT_NAME pbdeform)
 

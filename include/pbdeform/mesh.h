@@ -1,0 +1,66 @@
+// Render meshes: loading (OBJ, glTF), generated shapes and export.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <iosfwd>
+#include <stdexcept>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "pbdeform/math.h"
+
+namespace pbdeform {
+
+// An indexed triangle mesh; each vertex carries one normal and one uv.
+struct Mesh {
+    std::string name;
+    std::vector<Vec3> positions;
+    std::vector<Vec3> normals;   // one per vertex, unit length; may be empty
+    std::vector<float> uvs;      // two per vertex (u, v with v up, as in OBJ); may be empty
+    std::vector<uint32_t> indices;  // three per triangle, counter-clockwise seen from outside
+};
+
+// A file that cannot be read as a mesh; what() is "FILE: what was wrong".
+class MeshError : public std::runtime_error {
+public:
+    using std::runtime_error::runtime_error;
+};
+
+// Loads .obj (faces triangulated) or .gltf / .glb (every triangle primitive of the default
+// scene, node transforms applied, merged into one mesh; without a scene, every mesh as
+// is). Vertices are de-duplicated per (position, normal, uv) triple. Missing normals are
+// computed (compute_normals); uvs stay empty when the file has none. glTF uvs are flipped
+// to the OBJ convention (v up). Throws MeshError: missing file, parse error, no triangles,
+// index out of range, non-finite coordinate, unsupported extension.
+Mesh load_mesh(const std::filesystem::path& path);
+
+// Area-weighted vertex normals. Vertices at the same position (uv seams) share one normal,
+// so seams do not show in the shading; a vertex in no triangle of non-zero area gets +y.
+void compute_normals(Mesh& mesh);
+
+// A box with rounded edges and corners, centred at the origin: outer half extents
+// half_extents, edge radius radius (0 <= radius <= the smallest half extent), each
+// quarter-round edge split into 2 * ceil(segments / 2) segments, flat parts split at about
+// the same spacing. Six uv charts (one per face), so positions repeat along the face
+// seams, bit for bit: closed, outward-wound, with normals and uvs.
+Mesh make_rounded_box(Vec3 half_extents, float radius, int segments);
+
+// A torus around the y axis: ring radius major, tube radius minor (< major). The uv seam
+// repeats the first ring and the first tube vertex bit for bit; closed, outward-wound.
+Mesh make_torus(float major, float minor, int major_segments, int minor_segments);
+
+// Wavefront OBJ: "o name", v, vn, vt (when present), faces "f a/b/c" (1-based; the
+// v/vt/vn indices are equal since every vertex has its own normal and uv). Floats are
+// written with 9 significant digits so a load gives the same values back.
+void write_obj(std::ostream& out, const Mesh& mesh, std::string_view object_name);
+
+// Binary glTF 2.0 of the rest mesh with one morph target per frame (position and normal
+// differences from rest) and an animation that switches the targets' weights on in turn
+// at fps frames per second (linear in between). Each frame must have one position per
+// rest vertex. Throws MeshError when the file cannot be written or the sizes disagree.
+void write_glb(const std::filesystem::path& path, const Mesh& rest,
+               const std::vector<std::vector<Vec3>>& frame_positions, float fps);
+
+}  // namespace pbdeform

@@ -1,0 +1,98 @@
+// Skinning a render mesh to the particles of a soft body (DESIGN.md, "Skinning").
+// Binding once: each vertex to its nearest particles, as offsets in their rest frames.
+// Every frame: one rotation per particle from the deformation of its link neighbourhood
+// (Müller et al. 2016, warm-started), then linear blend or dual quaternion skinning.
+#pragma once
+
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include "pbdeform/executor.h"
+#include "pbdeform/math.h"
+#include "pbdeform/mesh.h"
+
+namespace pbdeform {
+
+struct SkinSettings {
+    int max_influences = 4;  // 1..8 particles per vertex
+    enum class Method { linear, dual_quaternion } method = Method::linear;
+    int rotation_iterations = 4;  // per particle per update, >= 0
+};
+
+class Skin {
+public:
+    // rest_particles: the particles' rest positions; links: the particle graph, whose
+    // neighbourhoods define the particle frames (either direction; duplicates count twice).
+    // Weights of a vertex: from the inverse distances of its k nearest particles minus that
+    // of the (k+1)-th, normalised, so a particle's weight fades to 0 before it leaves the
+    // set and the skin has no seams where the nearest set changes (plain inverse distance
+    // when there is no (k+1)-th particle, or all k are as far as it); a vertex on a
+    // particle gets weight 1 there. Every vertex is bound, inside the particles' hull or not.
+    // exec parallelises the binding (nullptr: serial).
+    // Throws std::invalid_argument: no particles, max_influences outside 1..8, negative
+    // rotation_iterations, a link or mesh index out of range, a non-finite position,
+    // normals or uvs of the wrong count.
+    Skin(const Mesh& rest_mesh, std::span<const Vec3> rest_particles,
+         std::span<const std::array<uint32_t, 2>> links, SkinSettings settings = {},
+         TaskExecutor* exec = nullptr);
+
+    // Deforms the mesh to the particles' current positions (one per rest particle; throws
+    // std::invalid_argument otherwise). Particle frame: A_i = sum_j (x_j - x_i)(X_j - X_i)^T
+    // / |X_j - X_i|^2 over i's link neighbours j (each direction weighs the same whatever
+    // the link's length, and A is unitless), its rotation by extract_rotation from the
+    // previous update's (the first update starts from quat_from_matrix(A_i)); particles
+    // without neighbours keep the identity. Results do not depend on exec's worker count.
+    // Allocates nothing.
+    void update(std::span<const Vec3> particles, TaskExecutor* exec = nullptr);
+
+    // The next update starts the rotations cold again (e.g. after a teleport).
+    void reset_rotations();
+
+    std::span<const Vec3> positions() const { return deformed_.positions; }
+    std::span<const Vec3> normals() const { return deformed_.normals; }
+    // The deformed mesh: positions and normals from the last update (the rest mesh before
+    // the first), indices, uvs and name from the rest mesh.
+    const Mesh& mesh() const { return deformed_; }
+    std::span<const Quat> rotations() const { return rotations_; }
+    const SkinSettings& settings() const { return settings_; }
+
+    std::size_t vertex_count() const { return deformed_.positions.size(); }
+    std::size_t particle_count() const { return rest_particles_.size(); }
+    // Influences of vertex v are entries [v * k, v * k + k) of the three arrays below, with
+    // k = influences_per_vertex() = min(max_influences, particle count), nearest first.
+    int influences_per_vertex() const { return k_; }
+    std::span<const uint32_t> influence_particles() const { return influence_particle_; }
+    std::span<const float> influence_weights() const { return influence_weight_; }
+    std::span<const Vec3> influence_offsets() const { return influence_offset_; }  // v - X_j
+
+private:
+    void update_particles(std::size_t begin, std::size_t end);
+    void update_vertices_linear(std::size_t begin, std::size_t end);
+    void update_vertices_dual_quaternion(std::size_t begin, std::size_t end);
+
+    SkinSettings settings_;
+    int k_ = 0;
+    std::vector<Vec3> rest_particles_;
+    // Link neighbourhoods (CSR): neighbours of i are [neighbour_begin_[i], neighbour_begin_[i+1]).
+    std::vector<uint32_t> neighbour_begin_;
+    std::vector<uint32_t> neighbour_;
+    std::vector<Vec3> neighbour_direction_;     // (X_j - X_i) / |X_j - X_i|, 0 for coincident
+    std::vector<float> neighbour_inv_length_;  // 1 / |X_j - X_i|, 0 for coincident
+
+    std::vector<uint32_t> influence_particle_;
+    std::vector<float> influence_weight_;
+    std::vector<Vec3> influence_offset_;
+    std::vector<Vec3> rest_normals_;
+
+    std::vector<Mat3> frames_;     // scratch: A_i
+    std::vector<Quat> rotations_;  // per particle, kept between updates as the warm start
+    std::vector<Mat3> rotation_matrices_;
+    bool cold_ = true;
+    std::span<const Vec3> current_;  // the particles of the update in progress
+    Mesh deformed_;
+};
+
+}  // namespace pbdeform

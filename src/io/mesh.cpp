@@ -1,0 +1,728 @@
+#include "pbdeform/mesh.h"
+
+#include <algorithm>
+#include <array>
+#include <bit>
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <iomanip>
+#include <limits>
+#include <map>
+#include <ostream>
+#include <unordered_map>
+
+// The two loaders are compiled here, once. Their code is not ours to keep warning-free.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wall"
+#pragma GCC diagnostic ignored "-Wextra"
+#pragma GCC diagnostic ignored "-Wpedantic"
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#pragma GCC diagnostic ignored "-Wunused-parameter"
+#pragma GCC diagnostic ignored "-Wmissing-field-initializers"
+#pragma GCC diagnostic ignored "-Wimplicit-fallthrough"
+#pragma GCC diagnostic ignored "-Wsign-compare"
+#pragma GCC diagnostic ignored "-Wtype-limits"
+#define TINYOBJLOADER_IMPLEMENTATION
+#include <tiny_obj_loader.h>
+// Geometry only: no image decoding or encoding, so no stb dependency (images are skipped
+// by the loader callback below).
+#define TINYGLTF_IMPLEMENTATION
+#define TINYGLTF_NO_STB_IMAGE
+#define TINYGLTF_NO_STB_IMAGE_WRITE
+#include <tiny_gltf.h>
+#pragma GCC diagnostic pop
+
+namespace pbdeform {
+
+namespace {
+
+[[noreturn]] void fail(const std::filesystem::path& path, const std::string& what) {
+    throw MeshError(path.string() + ": " + what);
+}
+
+// Checks what every loader promises: triangles, indices in range, finite numbers.
+void validate(const std::filesystem::path& path, const Mesh& mesh) {
+    if (mesh.indices.empty()) fail(path, "no triangles");
+    if (mesh.indices.size() % 3 != 0) fail(path, "index count is not a multiple of 3");
+    for (uint32_t i : mesh.indices)
+        if (i >= mesh.positions.size())
+            fail(path, "vertex index " + std::to_string(i) + " out of range (" +
+                           std::to_string(mesh.positions.size()) + " vertices)");
+    for (std::size_t i = 0; i < mesh.positions.size(); ++i)
+        if (!is_finite(mesh.positions[i])) fail(path, "non-finite coordinate at vertex " + std::to_string(i));
+    for (std::size_t i = 0; i < mesh.normals.size(); ++i)
+        if (!is_finite(mesh.normals[i])) fail(path, "non-finite normal at vertex " + std::to_string(i));
+    for (std::size_t i = 0; i < mesh.uvs.size(); ++i)
+        if (!std::isfinite(mesh.uvs[i])) fail(path, "non-finite uv at vertex " + std::to_string(i / 2));
+}
+
+// Normals as loaded may be unnormalised; a zero one is recomputed with the rest.
+bool normalise_normals(Mesh& mesh) {
+    bool all_good = true;
+    for (Vec3& n : mesh.normals) {
+        n = normalize(n);
+        all_good = all_good && n != Vec3{};
+    }
+    return all_good;
+}
+
+struct TripleHash {
+    std::size_t operator()(const std::array<int, 3>& k) const noexcept {
+        uint64_t h = static_cast<uint32_t>(k[0]);
+        h = h * 0x9E3779B97F4A7C15ull ^ static_cast<uint32_t>(k[1]);
+        h = h * 0x9E3779B97F4A7C15ull ^ static_cast<uint32_t>(k[2]);
+        return static_cast<std::size_t>(h ^ (h >> 29));
+    }
+};
+
+Mesh load_obj(const std::filesystem::path& path) {
+    tinyobj::ObjReaderConfig config;
+    config.triangulate = true;
+    config.vertex_color = false;
+    tinyobj::ObjReader reader;
+    if (!reader.ParseFromFile(path.string(), config)) {
+        std::string err = reader.Error();
+        while (!err.empty() && (err.back() == '\n' || err.back() == '\r')) err.pop_back();
+        fail(path, "parse error: " + (err.empty() ? std::string("unreadable OBJ") : err));
+    }
+    const tinyobj::attrib_t& attrib = reader.GetAttrib();
+    const auto& shapes = reader.GetShapes();
+    const int vertex_count = static_cast<int>(attrib.vertices.size() / 3);
+    const int normal_count = static_cast<int>(attrib.normals.size() / 3);
+    const int uv_count = static_cast<int>(attrib.texcoords.size() / 2);
+
+    // Normals are kept only if every face corner has one; uvs if any does (others get 0).
+    bool all_normals = true, any_uv = false;
+    for (const auto& shape : shapes)
+        for (const auto& idx : shape.mesh.indices) {
+            all_normals = all_normals && idx.normal_index >= 0;
+            any_uv = any_uv || idx.texcoord_index >= 0;
+        }
+
+    Mesh mesh;
+    mesh.name = path.stem().string();
+    for (const auto& shape : shapes)
+        if (!shape.name.empty() && !shape.mesh.indices.empty()) {
+            mesh.name = shape.name;
+            break;
+        }
+    std::unordered_map<std::array<int, 3>, uint32_t, TripleHash> vertex_of;
+    auto vertex = [&](const tinyobj::index_t& idx) -> uint32_t {
+        if (idx.vertex_index < 0 || idx.vertex_index >= vertex_count)
+            fail(path, "vertex index " + std::to_string(idx.vertex_index + 1) + " out of range (" +
+                           std::to_string(vertex_count) + " vertices)");
+        const int n = all_normals ? idx.normal_index : -1;
+        const int t = any_uv ? idx.texcoord_index : -1;
+        if (n >= normal_count) fail(path, "normal index " + std::to_string(n + 1) + " out of range");
+        if (t >= uv_count) fail(path, "texture coordinate index " + std::to_string(t + 1) + " out of range");
+        const std::array<int, 3> key{idx.vertex_index, n, t};
+        auto [it, inserted] = vertex_of.try_emplace(key, static_cast<uint32_t>(mesh.positions.size()));
+        if (inserted) {
+            const float* v = &attrib.vertices[3 * std::size_t(idx.vertex_index)];
+            mesh.positions.push_back({v[0], v[1], v[2]});
+            if (all_normals) {
+                const float* nn = &attrib.normals[3 * std::size_t(n)];
+                mesh.normals.push_back({nn[0], nn[1], nn[2]});
+            }
+            if (any_uv) {
+                mesh.uvs.push_back(t >= 0 ? attrib.texcoords[2 * std::size_t(t)] : 0.0f);
+                mesh.uvs.push_back(t >= 0 ? attrib.texcoords[2 * std::size_t(t) + 1] : 0.0f);
+            }
+        }
+        return it->second;
+    };
+    for (const auto& shape : shapes) {
+        std::size_t offset = 0;
+        for (unsigned char corners : shape.mesh.num_face_vertices) {
+            // Triangulated already; a fan covers whatever the triangulator left as is.
+            for (unsigned c = 2; c < corners; ++c) {
+                mesh.indices.push_back(vertex(shape.mesh.indices[offset]));
+                mesh.indices.push_back(vertex(shape.mesh.indices[offset + c - 1]));
+                mesh.indices.push_back(vertex(shape.mesh.indices[offset + c]));
+            }
+            offset += corners;
+        }
+    }
+    return mesh;
+}
+
+// ---- glTF ----
+
+// Column-major 4x4, as glTF stores node matrices.
+using Mat4 = std::array<double, 16>;
+constexpr Mat4 identity4{1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
+
+Mat4 mul(const Mat4& a, const Mat4& b) {
+    Mat4 r{};
+    for (int c = 0; c < 4; ++c)
+        for (int row = 0; row < 4; ++row) {
+            double s = 0;
+            for (int k = 0; k < 4; ++k) s += a[k * 4 + row] * b[c * 4 + k];
+            r[c * 4 + row] = s;
+        }
+    return r;
+}
+
+Mat4 local_transform(const tinygltf::Node& node) {
+    if (node.matrix.size() == 16) {
+        Mat4 m;
+        std::copy(node.matrix.begin(), node.matrix.end(), m.begin());
+        return m;
+    }
+    Mat4 t = identity4, r = identity4, s = identity4;
+    if (node.translation.size() == 3)
+        for (int i = 0; i < 3; ++i) t[12 + i] = node.translation[std::size_t(i)];
+    if (node.rotation.size() == 4) {
+        const double x = node.rotation[0], y = node.rotation[1], z = node.rotation[2], w = node.rotation[3];
+        r = {1 - 2 * (y * y + z * z), 2 * (x * y + w * z),     2 * (x * z - w * y),     0,
+             2 * (x * y - w * z),     1 - 2 * (x * x + z * z), 2 * (y * z + w * x),     0,
+             2 * (x * z + w * y),     2 * (y * z - w * x),     1 - 2 * (x * x + y * y), 0,
+             0, 0, 0, 1};
+    }
+    if (node.scale.size() == 3)
+        for (int i = 0; i < 3; ++i) s[std::size_t(i * 5)] = node.scale[std::size_t(i)];
+    return mul(t, mul(r, s));
+}
+
+// One accessor's bytes, bounds-checked against its buffer view and buffer.
+struct AccessorView {
+    const unsigned char* data = nullptr;
+    std::size_t stride = 0, count = 0;
+    int component_type = 0, components = 0;
+    bool normalized = false;
+
+    double component(std::size_t i, int c) const {
+        const unsigned char* p = data + i * stride;
+        switch (component_type) {
+            case TINYGLTF_COMPONENT_TYPE_FLOAT: {
+                float f;
+                std::memcpy(&f, p + 4 * c, 4);
+                return f;
+            }
+            case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE: {
+                const double v = p[c];
+                return normalized ? v / 255.0 : v;
+            }
+            case TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT: {
+                uint16_t v;
+                std::memcpy(&v, p + 2 * c, 2);
+                return normalized ? v / 65535.0 : v;
+            }
+            case TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT: {
+                uint32_t v;
+                std::memcpy(&v, p + 4 * c, 4);
+                return v;
+            }
+            case TINYGLTF_COMPONENT_TYPE_BYTE: {
+                const double v = static_cast<int8_t>(p[c]);
+                return normalized ? std::max(v / 127.0, -1.0) : v;
+            }
+            case TINYGLTF_COMPONENT_TYPE_SHORT: {
+                int16_t v;
+                std::memcpy(&v, p + 2 * c, 2);
+                return normalized ? std::max(v / 32767.0, -1.0) : v;
+            }
+            default:
+                return 0;
+        }
+    }
+};
+
+AccessorView view_of(const std::filesystem::path& path, const tinygltf::Model& model, int index,
+                     const std::string& what, std::initializer_list<int> allowed_types, int components) {
+    if (index < 0 || std::size_t(index) >= model.accessors.size())
+        fail(path, what + ": accessor " + std::to_string(index) + " out of range");
+    const tinygltf::Accessor& acc = model.accessors[std::size_t(index)];
+    if (acc.sparse.isSparse) fail(path, what + ": sparse accessors are not supported");
+    if (std::find(allowed_types.begin(), allowed_types.end(), acc.componentType) == allowed_types.end())
+        fail(path, what + ": unsupported component type " + std::to_string(acc.componentType));
+    const int actual_components = tinygltf::GetNumComponentsInType(static_cast<uint32_t>(acc.type));
+    if (actual_components != components)
+        fail(path, what + ": expected " + std::to_string(components) + " components, found " +
+                       std::to_string(actual_components));
+    if (acc.bufferView < 0 || std::size_t(acc.bufferView) >= model.bufferViews.size())
+        fail(path, what + ": buffer view out of range");
+    const tinygltf::BufferView& bv = model.bufferViews[std::size_t(acc.bufferView)];
+    if (bv.buffer < 0 || std::size_t(bv.buffer) >= model.buffers.size()) fail(path, what + ": buffer out of range");
+    const tinygltf::Buffer& buffer = model.buffers[std::size_t(bv.buffer)];
+    const std::size_t element = std::size_t(tinygltf::GetComponentSizeInBytes(static_cast<uint32_t>(acc.componentType))) *
+                                std::size_t(components);
+    AccessorView v;
+    v.stride = bv.byteStride ? bv.byteStride : element;
+    v.count = acc.count;
+    v.component_type = acc.componentType;
+    v.components = components;
+    v.normalized = acc.normalized;
+    const std::size_t span = v.count ? v.stride * (v.count - 1) + element : 0;
+    if (acc.byteOffset + span > bv.byteLength || bv.byteOffset + bv.byteLength > buffer.data.size())
+        fail(path, what + ": accessor runs past the end of its buffer");
+    v.data = buffer.data.data() + bv.byteOffset + acc.byteOffset;
+    return v;
+}
+
+bool ignore_image(tinygltf::Image*, const int, std::string*, std::string*, int, int, const unsigned char*, int, void*) {
+    return true;
+}
+
+struct GltfPrimitive {
+    const tinygltf::Primitive* primitive;
+    Mat4 transform;
+};
+
+void collect(const tinygltf::Model& model, int node_index, const Mat4& parent, std::vector<GltfPrimitive>& out,
+             int depth) {
+    if (node_index < 0 || std::size_t(node_index) >= model.nodes.size() || depth > 256) return;
+    const tinygltf::Node& node = model.nodes[std::size_t(node_index)];
+    const Mat4 world = mul(parent, local_transform(node));
+    if (node.mesh >= 0 && std::size_t(node.mesh) < model.meshes.size())
+        for (const auto& p : model.meshes[std::size_t(node.mesh)].primitives) out.push_back({&p, world});
+    for (int child : node.children) collect(model, child, world, out, depth + 1);
+}
+
+Mesh load_gltf(const std::filesystem::path& path, bool binary) {
+    tinygltf::Model model;
+    tinygltf::TinyGLTF loader;
+    loader.SetImageLoader(&ignore_image, nullptr);
+    std::string err, warn;
+    const bool ok = binary ? loader.LoadBinaryFromFile(&model, &err, &warn, path.string())
+                           : loader.LoadASCIIFromFile(&model, &err, &warn, path.string());
+    if (!ok) {
+        while (!err.empty() && (err.back() == '\n' || err.back() == '\r')) err.pop_back();
+        fail(path, "parse error: " + (err.empty() ? std::string("unreadable glTF") : err));
+    }
+
+    std::vector<GltfPrimitive> prims;
+    if (!model.scenes.empty()) {
+        const std::size_t scene = model.defaultScene >= 0 ? std::size_t(model.defaultScene) : 0;
+        if (scene < model.scenes.size())
+            for (int root : model.scenes[scene].nodes) collect(model, root, identity4, prims, 0);
+    } else {
+        for (const auto& m : model.meshes)
+            for (const auto& p : m.primitives) prims.push_back({&p, identity4});
+    }
+
+    Mesh mesh;
+    mesh.name = path.stem().string();
+    if (!model.meshes.empty() && !model.meshes.front().name.empty()) mesh.name = model.meshes.front().name;
+    bool all_normals = true, any_uv = false;
+    for (const auto& gp : prims) {
+        const auto& attrs = gp.primitive->attributes;
+        all_normals = all_normals && attrs.count("NORMAL");
+        any_uv = any_uv || attrs.count("TEXCOORD_0");
+    }
+    for (const auto& gp : prims) {
+        const tinygltf::Primitive& prim = *gp.primitive;
+        const int mode = prim.mode < 0 ? TINYGLTF_MODE_TRIANGLES : prim.mode;
+        if (mode != TINYGLTF_MODE_TRIANGLES && mode != TINYGLTF_MODE_TRIANGLE_STRIP && mode != TINYGLTF_MODE_TRIANGLE_FAN)
+            continue;  // points and lines have no surface to skin
+        const auto pos_it = prim.attributes.find("POSITION");
+        if (pos_it == prim.attributes.end()) fail(path, "primitive without POSITION");
+        const AccessorView pos = view_of(path, model, pos_it->second, "POSITION", {TINYGLTF_COMPONENT_TYPE_FLOAT}, 3);
+        const Mat4& m = gp.transform;
+        // Normals go through the cofactor matrix (the inverse transpose up to det).
+        const double c00 = m[5] * m[10] - m[9] * m[6], c01 = m[9] * m[2] - m[1] * m[10], c02 = m[1] * m[6] - m[5] * m[2];
+        const double c10 = m[8] * m[6] - m[4] * m[10], c11 = m[0] * m[10] - m[8] * m[2], c12 = m[4] * m[2] - m[0] * m[6];
+        const double c20 = m[4] * m[9] - m[8] * m[5], c21 = m[8] * m[1] - m[0] * m[9], c22 = m[0] * m[5] - m[4] * m[1];
+        const double det = m[0] * c00 + m[4] * c01 + m[8] * c02;
+        const double sign = det < 0 ? -1.0 : 1.0;
+
+        const std::size_t base = mesh.positions.size();
+        if (base + pos.count > std::numeric_limits<uint32_t>::max()) fail(path, "too many vertices");
+        for (std::size_t i = 0; i < pos.count; ++i) {
+            const double x = pos.component(i, 0), y = pos.component(i, 1), z = pos.component(i, 2);
+            mesh.positions.push_back({static_cast<float>(m[0] * x + m[4] * y + m[8] * z + m[12]),
+                                      static_cast<float>(m[1] * x + m[5] * y + m[9] * z + m[13]),
+                                      static_cast<float>(m[2] * x + m[6] * y + m[10] * z + m[14])});
+        }
+        if (all_normals) {
+            const AccessorView nrm =
+                view_of(path, model, prim.attributes.at("NORMAL"), "NORMAL", {TINYGLTF_COMPONENT_TYPE_FLOAT}, 3);
+            if (nrm.count != pos.count) fail(path, "NORMAL and POSITION counts differ");
+            for (std::size_t i = 0; i < nrm.count; ++i) {
+                const double x = nrm.component(i, 0), y = nrm.component(i, 1), z = nrm.component(i, 2);
+                // Columns of the cofactor matrix: row r of the result is sum_k C[r][k] n_k.
+                mesh.normals.push_back({static_cast<float>(sign * (c00 * x + c10 * y + c20 * z)),
+                                        static_cast<float>(sign * (c01 * x + c11 * y + c21 * z)),
+                                        static_cast<float>(sign * (c02 * x + c12 * y + c22 * z))});
+            }
+        }
+        if (any_uv) {
+            const auto uv_it = prim.attributes.find("TEXCOORD_0");
+            if (uv_it == prim.attributes.end()) {
+                mesh.uvs.insert(mesh.uvs.end(), 2 * pos.count, 0.0f);
+            } else {
+                const AccessorView uv = view_of(path, model, uv_it->second, "TEXCOORD_0",
+                                                {TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE,
+                                                 TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT},
+                                                2);
+                if (uv.count != pos.count) fail(path, "TEXCOORD_0 and POSITION counts differ");
+                for (std::size_t i = 0; i < uv.count; ++i) {
+                    mesh.uvs.push_back(static_cast<float>(uv.component(i, 0)));
+                    mesh.uvs.push_back(static_cast<float>(1.0 - uv.component(i, 1)));  // glTF v points down
+                }
+            }
+        }
+
+        std::vector<uint32_t> list;
+        if (prim.indices >= 0) {
+            const AccessorView idx = view_of(path, model, prim.indices, "indices",
+                                             {TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE, TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT,
+                                              TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT},
+                                             1);
+            list.reserve(idx.count);
+            for (std::size_t i = 0; i < idx.count; ++i) {
+                const double v = idx.component(i, 0);
+                if (v >= double(pos.count))
+                    fail(path, "vertex index " + std::to_string(uint64_t(v)) + " out of range (" +
+                                   std::to_string(pos.count) + " vertices)");
+                list.push_back(static_cast<uint32_t>(v));
+            }
+        } else {
+            for (std::size_t i = 0; i < pos.count; ++i) list.push_back(static_cast<uint32_t>(i));
+        }
+        auto triangle = [&](uint32_t a, uint32_t b, uint32_t c) {
+            if (det < 0) std::swap(b, c);  // a mirroring transform turns the winding over
+            mesh.indices.push_back(static_cast<uint32_t>(base) + a);
+            mesh.indices.push_back(static_cast<uint32_t>(base) + b);
+            mesh.indices.push_back(static_cast<uint32_t>(base) + c);
+        };
+        if (mode == TINYGLTF_MODE_TRIANGLES) {
+            for (std::size_t i = 0; i + 2 < list.size(); i += 3) triangle(list[i], list[i + 1], list[i + 2]);
+        } else if (mode == TINYGLTF_MODE_TRIANGLE_STRIP) {
+            for (std::size_t i = 0; i + 2 < list.size(); ++i) {
+                if (i % 2 == 0) triangle(list[i], list[i + 1], list[i + 2]);
+                else triangle(list[i + 1], list[i], list[i + 2]);
+            }
+        } else {
+            for (std::size_t i = 1; i + 1 < list.size(); ++i) triangle(list[0], list[i], list[i + 1]);
+        }
+    }
+    return mesh;
+}
+
+}  // namespace
+
+Mesh load_mesh(const std::filesystem::path& path) {
+    std::error_code ec;
+    if (!std::filesystem::is_regular_file(path, ec)) fail(path, "no such file");
+    std::string ext = path.extension().string();
+    std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return char(std::tolower(c)); });
+    Mesh mesh;
+    if (ext == ".obj") mesh = load_obj(path);
+    else if (ext == ".gltf") mesh = load_gltf(path, false);
+    else if (ext == ".glb") mesh = load_gltf(path, true);
+    else fail(path, "unsupported extension '" + ext + "' (expected .obj, .gltf or .glb)");
+    validate(path, mesh);
+    if (mesh.normals.empty() || !normalise_normals(mesh)) compute_normals(mesh);
+    return mesh;
+}
+
+void compute_normals(Mesh& mesh) {
+    const std::size_t n = mesh.positions.size();
+    // Group vertices by exact position (adding 0 makes -0 and +0 one key).
+    std::vector<uint32_t> group(n);
+    std::unordered_map<std::array<int, 3>, uint32_t, TripleHash> group_of;
+    group_of.reserve(n);
+    for (std::size_t i = 0; i < n; ++i) {
+        const Vec3 p = mesh.positions[i];
+        const std::array<int, 3> key{std::bit_cast<int>(p.x + 0.0f), std::bit_cast<int>(p.y + 0.0f),
+                                     std::bit_cast<int>(p.z + 0.0f)};
+        group[i] = group_of.try_emplace(key, static_cast<uint32_t>(group_of.size())).first->second;
+    }
+    std::vector<Vec3> sum(group_of.size());
+    for (std::size_t t = 0; t + 2 < mesh.indices.size(); t += 3) {
+        const uint32_t a = mesh.indices[t], b = mesh.indices[t + 1], c = mesh.indices[t + 2];
+        if (a >= n || b >= n || c >= n) continue;
+        // |cross| is twice the area: the weighting comes for free.
+        const Vec3 face = cross(mesh.positions[b] - mesh.positions[a], mesh.positions[c] - mesh.positions[a]);
+        sum[group[a]] += face;
+        sum[group[b]] += face;
+        sum[group[c]] += face;
+    }
+    mesh.normals.resize(n);
+    for (std::size_t i = 0; i < n; ++i) {
+        const Vec3 s = normalize(sum[group[i]]);
+        mesh.normals[i] = s == Vec3{} ? Vec3{0, 1, 0} : s;
+    }
+}
+
+Mesh make_rounded_box(Vec3 half_extents, float radius, int segments) {
+    const float smallest = std::min({half_extents.x, half_extents.y, half_extents.z});
+    if (!(smallest > 0) || !is_finite(half_extents))
+        throw std::invalid_argument("make_rounded_box: half extents must be positive and finite");
+    if (!(radius >= 0) || radius > smallest)
+        throw std::invalid_argument("make_rounded_box: radius must be in [0, smallest half extent]");
+    if (segments < 1) throw std::invalid_argument("make_rounded_box: segments must be >= 1");
+
+    // Each face takes half of each rounded edge (0 to 45 degrees), so the faces meet on the
+    // cube's edges, where both compute the same point.
+    const int round_steps = radius > 0 ? (segments + 1) / 2 : 0;
+    const float pi = 3.14159265358979f;
+    const float arc_step = radius > 0 ? radius * (pi / 2) / float(2 * round_steps) : 0.0f;
+    auto samples = [&](float h) {
+        const float inner = h - radius;
+        const float spacing = arc_step > 0 ? arc_step : 2 * h / float(2 * segments);
+        const int flat_steps = inner > 0 ? std::max(1, int(std::lround(2 * inner / spacing))) : 0;
+        std::vector<float> s;
+        for (int k = 0; k < round_steps; ++k)  // -h .. -inner, uniform in angle
+            s.push_back(-inner - radius * std::tan(pi / 4 * float(round_steps - k) / float(round_steps)));
+        if (flat_steps == 0) s.push_back(0.0f);  // a full round: the two halves meet in the middle
+        for (int k = 0; k <= flat_steps && flat_steps > 0; ++k)
+            s.push_back(-inner + 2 * inner * float(k) / float(flat_steps));
+        for (int k = 1; k <= round_steps; ++k)
+            s.push_back(inner + radius * std::tan(pi / 4 * float(k) / float(round_steps)));
+        // The ends are exactly +-h, so neighbouring faces agree bit for bit.
+        s.front() = -h;
+        s.back() = h;
+        return s;
+    };
+    struct Face {
+        int n, t, b;
+        float sign;
+    };
+    // (t x b) = sign * e_n: counter-clockwise seen from outside.
+    const Face faces[6] = {{0, 1, 2, 1}, {0, 2, 1, -1}, {1, 2, 0, 1}, {1, 0, 2, -1}, {2, 0, 1, 1}, {2, 1, 0, -1}};
+    const Vec3 inner{half_extents.x - radius, half_extents.y - radius, half_extents.z - radius};
+
+    Mesh mesh;
+    mesh.name = "rounded_box";
+    for (const Face& f : faces) {
+        const std::vector<float> st = samples(half_extents[f.t]);
+        const std::vector<float> sb = samples(half_extents[f.b]);
+        const uint32_t base = static_cast<uint32_t>(mesh.positions.size());
+        for (std::size_t j = 0; j < sb.size(); ++j)
+            for (std::size_t i = 0; i < st.size(); ++i) {
+                Vec3 p;
+                p[f.n] = f.sign * half_extents[f.n];
+                p[f.t] = st[i];
+                p[f.b] = sb[j];
+                const Vec3 core{std::clamp(p.x, -inner.x, inner.x), std::clamp(p.y, -inner.y, inner.y),
+                                std::clamp(p.z, -inner.z, inner.z)};
+                Vec3 normal = normalize(p - core);
+                if (normal == Vec3{}) normal[f.n] = f.sign;  // radius 0: the face's normal
+                mesh.positions.push_back(core + radius * normal);
+                mesh.normals.push_back(normal);
+                // (t, b) is right-handed seen from outside, so no chart is mirrored.
+                mesh.uvs.push_back((st[i] + half_extents[f.t]) / (2 * half_extents[f.t]));
+                mesh.uvs.push_back((sb[j] + half_extents[f.b]) / (2 * half_extents[f.b]));
+            }
+        const uint32_t row = static_cast<uint32_t>(st.size());
+        for (uint32_t j = 0; j + 1 < sb.size(); ++j)
+            for (uint32_t i = 0; i + 1 < row; ++i) {
+                const uint32_t a = base + j * row + i, b = a + 1, c = a + row + 1, d = a + row;
+                mesh.indices.insert(mesh.indices.end(), {a, b, c, a, c, d});
+            }
+    }
+    return mesh;
+}
+
+Mesh make_torus(float major, float minor, int major_segments, int minor_segments) {
+    if (!(minor > 0) || !(major > minor) || !std::isfinite(major))
+        throw std::invalid_argument("make_torus: need 0 < minor < major");
+    if (major_segments < 3 || minor_segments < 3)
+        throw std::invalid_argument("make_torus: need at least 3 segments each way");
+    const double two_pi = 6.283185307179586;
+    Mesh mesh;
+    mesh.name = "torus";
+    const int ring = minor_segments + 1;
+    for (int i = 0; i <= major_segments; ++i) {
+        const int ii = i % major_segments;  // the seam repeats ring 0 exactly
+        const double theta = two_pi * ii / major_segments;
+        const double ct = std::cos(theta), st = std::sin(theta);
+        for (int j = 0; j <= minor_segments; ++j) {
+            const int jj = j % minor_segments;
+            const double phi = two_pi * jj / minor_segments;
+            const double cp = std::cos(phi), sp = std::sin(phi);
+            const Vec3 normal{float(cp * ct), float(sp), float(cp * st)};
+            mesh.positions.push_back({float((major + minor * cp) * ct), float(minor * sp), float((major + minor * cp) * st)});
+            mesh.normals.push_back(normalize(normal));
+            mesh.uvs.push_back(float(i) / float(major_segments));
+            mesh.uvs.push_back(float(j) / float(minor_segments));
+        }
+    }
+    for (int i = 0; i < major_segments; ++i)
+        for (int j = 0; j < minor_segments; ++j) {
+            const uint32_t a = uint32_t(i * ring + j), b = uint32_t((i + 1) * ring + j);
+            const uint32_t c = b + 1, d = a + 1;
+            // theta grows from +x towards +z and phi outward then up: (a, d, c) faces outward.
+            mesh.indices.insert(mesh.indices.end(), {a, d, c, a, c, b});
+        }
+    return mesh;
+}
+
+void write_obj(std::ostream& out, const Mesh& mesh, std::string_view object_name) {
+    const bool has_normals = mesh.normals.size() == mesh.positions.size() && !mesh.normals.empty();
+    const bool has_uvs = mesh.uvs.size() == 2 * mesh.positions.size() && !mesh.uvs.empty();
+    const auto old_precision = out.precision(9);  // max_digits10 of float: exact round trip
+    out << "o " << (object_name.empty() ? std::string_view("mesh") : object_name) << '\n';
+    for (const Vec3& p : mesh.positions) out << "v " << p.x << ' ' << p.y << ' ' << p.z << '\n';
+    if (has_uvs)
+        for (std::size_t i = 0; i < mesh.positions.size(); ++i)
+            out << "vt " << mesh.uvs[2 * i] << ' ' << mesh.uvs[2 * i + 1] << '\n';
+    if (has_normals)
+        for (const Vec3& n : mesh.normals) out << "vn " << n.x << ' ' << n.y << ' ' << n.z << '\n';
+    auto corner = [&](uint32_t i) {
+        const uint32_t k = i + 1;
+        out << k;
+        if (has_uvs && has_normals) out << '/' << k << '/' << k;
+        else if (has_uvs) out << '/' << k;
+        else if (has_normals) out << "//" << k;
+    };
+    for (std::size_t t = 0; t + 2 < mesh.indices.size(); t += 3) {
+        out << "f ";
+        corner(mesh.indices[t]);
+        out << ' ';
+        corner(mesh.indices[t + 1]);
+        out << ' ';
+        corner(mesh.indices[t + 2]);
+        out << '\n';
+    }
+    out.precision(old_precision);
+}
+
+namespace {
+
+// Appends raw little-endian values to the single buffer, 4-byte aligned, and returns a
+// view over them.
+int add_view(tinygltf::Model& model, const void* data, std::size_t bytes, int target) {
+    auto& buf = model.buffers[0].data;
+    while (buf.size() % 4) buf.push_back(0);
+    tinygltf::BufferView view;
+    view.buffer = 0;
+    view.byteOffset = buf.size();
+    view.byteLength = bytes;
+    view.target = target;
+    const auto* p = static_cast<const unsigned char*>(data);
+    buf.insert(buf.end(), p, p + bytes);
+    model.bufferViews.push_back(view);
+    return int(model.bufferViews.size() - 1);
+}
+
+int add_accessor(tinygltf::Model& model, int view, int component_type, int type, std::size_t count,
+                 std::vector<double> min = {}, std::vector<double> max = {}) {
+    tinygltf::Accessor acc;
+    acc.bufferView = view;
+    acc.componentType = component_type;
+    acc.type = type;
+    acc.count = count;
+    acc.minValues = std::move(min);
+    acc.maxValues = std::move(max);
+    model.accessors.push_back(acc);
+    return int(model.accessors.size() - 1);
+}
+
+int add_vec3s(tinygltf::Model& model, const std::vector<Vec3>& v, bool with_bounds) {
+    static_assert(sizeof(Vec3) == 12);
+    std::vector<double> lo, hi;
+    if (with_bounds) {
+        Vec3 a{INFINITY, INFINITY, INFINITY}, b{-INFINITY, -INFINITY, -INFINITY};
+        for (const Vec3& p : v) {
+            a = vmin(a, p);
+            b = vmax(b, p);
+        }
+        if (v.empty()) a = b = Vec3{};
+        lo = {a.x, a.y, a.z};
+        hi = {b.x, b.y, b.z};
+    }
+    const int view = add_view(model, v.data(), v.size() * sizeof(Vec3), TINYGLTF_TARGET_ARRAY_BUFFER);
+    return add_accessor(model, view, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC3, v.size(), lo, hi);
+}
+
+}  // namespace
+
+void write_glb(const std::filesystem::path& path, const Mesh& rest,
+               const std::vector<std::vector<Vec3>>& frame_positions, float fps) {
+    const std::size_t n = rest.positions.size();
+    if (n == 0 || rest.indices.empty()) fail(path, "nothing to write: the mesh has no triangles");
+    for (uint32_t i : rest.indices)
+        if (i >= n) fail(path, "vertex index " + std::to_string(i) + " out of range");
+    for (std::size_t f = 0; f < frame_positions.size(); ++f)
+        if (frame_positions[f].size() != n)
+            fail(path, "frame " + std::to_string(f) + " has " + std::to_string(frame_positions[f].size()) +
+                           " positions, the mesh " + std::to_string(n));
+    if (!frame_positions.empty() && !(fps > 0 && std::isfinite(fps))) fail(path, "fps must be positive");
+
+    Mesh shaded = rest;
+    if (shaded.normals.size() != n) compute_normals(shaded);
+
+    tinygltf::Model model;
+    model.asset.version = "2.0";
+    model.asset.generator = "pbdeform";
+    model.buffers.resize(1);
+
+    tinygltf::Primitive prim;
+    prim.mode = TINYGLTF_MODE_TRIANGLES;
+    prim.attributes["POSITION"] = add_vec3s(model, shaded.positions, true);
+    prim.attributes["NORMAL"] = add_vec3s(model, shaded.normals, false);
+    if (shaded.uvs.size() == 2 * n) {
+        std::vector<float> uv(shaded.uvs);
+        for (std::size_t i = 1; i < uv.size(); i += 2) uv[i] = 1.0f - uv[i];  // glTF v points down
+        const int view = add_view(model, uv.data(), uv.size() * sizeof(float), TINYGLTF_TARGET_ARRAY_BUFFER);
+        prim.attributes["TEXCOORD_0"] = add_accessor(model, view, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC2, n);
+    }
+    const int index_view = add_view(model, shaded.indices.data(), shaded.indices.size() * sizeof(uint32_t),
+                                    TINYGLTF_TARGET_ELEMENT_ARRAY_BUFFER);
+    prim.indices = add_accessor(model, index_view, TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT, TINYGLTF_TYPE_SCALAR,
+                                shaded.indices.size());
+
+    // Morph targets hold differences from the rest mesh.
+    Mesh frame = shaded;
+    std::vector<Vec3> delta(n);
+    for (const auto& positions : frame_positions) {
+        frame.positions = positions;
+        compute_normals(frame);
+        std::map<std::string, int> target;
+        for (std::size_t i = 0; i < n; ++i) delta[i] = positions[i] - shaded.positions[i];
+        target["POSITION"] = add_vec3s(model, delta, true);
+        for (std::size_t i = 0; i < n; ++i) delta[i] = frame.normals[i] - shaded.normals[i];
+        target["NORMAL"] = add_vec3s(model, delta, false);
+        prim.targets.push_back(std::move(target));
+    }
+
+    tinygltf::Mesh gmesh;
+    gmesh.name = rest.name.empty() ? "mesh" : rest.name;
+    gmesh.primitives.push_back(prim);
+    gmesh.weights.assign(frame_positions.size(), 0.0);
+    model.meshes.push_back(gmesh);
+    tinygltf::Node node;
+    node.mesh = 0;
+    node.name = gmesh.name;
+    model.nodes.push_back(node);
+    tinygltf::Scene scene;
+    scene.nodes.push_back(0);
+    model.scenes.push_back(scene);
+    model.defaultScene = 0;
+
+    if (!frame_positions.empty()) {
+        const std::size_t frames = frame_positions.size();
+        std::vector<float> times(frames), weights(frames * frames, 0.0f);
+        for (std::size_t f = 0; f < frames; ++f) {
+            times[f] = float(f) / fps;
+            weights[f * frames + f] = 1.0f;  // key f: target f alone
+        }
+        const int time_view = add_view(model, times.data(), times.size() * sizeof(float), 0);
+        const int weight_view = add_view(model, weights.data(), weights.size() * sizeof(float), 0);
+        tinygltf::AnimationSampler sampler;
+        sampler.input = add_accessor(model, time_view, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_SCALAR, frames,
+                                     {times.front()}, {times.back()});
+        sampler.output = add_accessor(model, weight_view, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_SCALAR,
+                                      weights.size());
+        sampler.interpolation = "LINEAR";
+        tinygltf::AnimationChannel channel;
+        channel.sampler = 0;
+        channel.target_node = 0;
+        channel.target_path = "weights";
+        tinygltf::Animation animation;
+        animation.name = "simulation";
+        animation.samplers.push_back(sampler);
+        animation.channels.push_back(channel);
+        model.animations.push_back(animation);
+    }
+
+    tinygltf::TinyGLTF writer;
+    if (!writer.WriteGltfSceneToFile(&model, path.string(), true, true, false, true))
+        fail(path, "cannot write the file");
+}
+
+}  // namespace pbdeform

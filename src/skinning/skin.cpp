@@ -1,0 +1,279 @@
+#include "pbdeform/skin.h"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+#include <nanoflann.hpp>
+
+#include "pbdeform/rotation.h"
+
+namespace pbdeform {
+
+namespace {
+
+constexpr int max_supported_influences = 8;
+constexpr std::size_t particle_grain = 64;
+constexpr std::size_t vertex_grain = 1024;
+
+struct ParticleCloud {
+    std::span<const Vec3> points;
+    std::size_t kdtree_get_point_count() const { return points.size(); }
+    float kdtree_get_pt(std::size_t i, std::size_t dim) const { return points[i][int(dim)]; }
+    template <class Box>
+    bool kdtree_get_bbox(Box&) const {
+        return false;  // let nanoflann compute it
+    }
+};
+
+using KdTree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<float, ParticleCloud>,
+                                                   ParticleCloud, 3, uint32_t>;
+
+[[noreturn]] void invalid(const std::string& what) { throw std::invalid_argument("Skin: " + what); }
+
+// Rotation matrix of a unit quaternion; the same expansion as extract_rotation uses.
+Mat3 matrix_of(Quat q) {
+    const float xx = q.x * q.x, yy = q.y * q.y, zz = q.z * q.z;
+    const float xy = q.x * q.y, xz = q.x * q.z, yz = q.y * q.z;
+    const float wx = q.w * q.x, wy = q.w * q.y, wz = q.w * q.z;
+    return {{{1 - 2 * (yy + zz), 2 * (xy - wz), 2 * (xz + wy)},
+             {2 * (xy + wz), 1 - 2 * (xx + zz), 2 * (yz - wx)},
+             {2 * (xz - wy), 2 * (yz + wx), 1 - 2 * (xx + yy)}}};
+}
+
+TaskExecutor& executor_or_serial(TaskExecutor* exec, SerialExecutor& serial) { return exec ? *exec : serial; }
+
+}  // namespace
+
+Skin::Skin(const Mesh& rest_mesh, std::span<const Vec3> rest_particles,
+           std::span<const std::array<uint32_t, 2>> links, SkinSettings settings, TaskExecutor* exec)
+    : settings_(settings) {
+    const std::size_t np = rest_particles.size();
+    const std::size_t nv = rest_mesh.positions.size();
+    if (np == 0) invalid("no particles to bind to");
+    if (np > UINT32_MAX) invalid("too many particles");
+    if (settings.max_influences < 1 || settings.max_influences > max_supported_influences)
+        invalid("max_influences must be in 1.." + std::to_string(max_supported_influences) + ", got " +
+                std::to_string(settings.max_influences));
+    if (settings.rotation_iterations < 0) invalid("rotation_iterations must be >= 0");
+    for (std::size_t i = 0; i < np; ++i)
+        if (!is_finite(rest_particles[i])) invalid("non-finite rest position of particle " + std::to_string(i));
+    for (std::size_t i = 0; i < nv; ++i)
+        if (!is_finite(rest_mesh.positions[i])) invalid("non-finite position of mesh vertex " + std::to_string(i));
+    for (std::size_t l = 0; l < links.size(); ++l)
+        for (uint32_t p : links[l])
+            if (p >= np)
+                invalid("link " + std::to_string(l) + " names particle " + std::to_string(p) + " of " +
+                        std::to_string(np));
+    if (rest_mesh.indices.size() % 3 != 0) invalid("mesh index count is not a multiple of 3");
+    for (uint32_t i : rest_mesh.indices)
+        if (i >= nv) invalid("mesh index " + std::to_string(i) + " out of range (" + std::to_string(nv) + " vertices)");
+    if (!rest_mesh.normals.empty() && rest_mesh.normals.size() != nv) invalid("mesh normals: one per vertex or none");
+    if (!rest_mesh.uvs.empty() && rest_mesh.uvs.size() != 2 * nv) invalid("mesh uvs: two per vertex or none");
+    for (const Vec3& n : rest_mesh.normals)
+        if (!is_finite(n)) invalid("non-finite mesh normal");
+
+    rest_particles_.assign(rest_particles.begin(), rest_particles.end());
+
+    // Neighbourhoods, both directions of every link; a self-link carries no direction.
+    neighbour_begin_.assign(np + 1, 0);
+    for (const auto& l : links)
+        if (l[0] != l[1]) {
+            ++neighbour_begin_[l[0] + 1];
+            ++neighbour_begin_[l[1] + 1];
+        }
+    for (std::size_t i = 0; i < np; ++i) neighbour_begin_[i + 1] += neighbour_begin_[i];
+    neighbour_.resize(neighbour_begin_[np]);
+    std::vector<uint32_t> fill(neighbour_begin_.begin(), neighbour_begin_.end() - 1);
+    for (const auto& l : links)
+        if (l[0] != l[1]) {
+            neighbour_[fill[l[0]]++] = l[1];
+            neighbour_[fill[l[1]]++] = l[0];
+        }
+    neighbour_direction_.resize(neighbour_.size());
+    neighbour_inv_length_.resize(neighbour_.size());
+    for (std::size_t i = 0; i < np; ++i)
+        for (uint32_t e = neighbour_begin_[i]; e < neighbour_begin_[i + 1]; ++e) {
+            const Vec3 d = rest_particles_[neighbour_[e]] - rest_particles_[i];
+            const float len = length(d);
+            neighbour_inv_length_[e] = len > 0 ? 1.0f / len : 0.0f;
+            neighbour_direction_[e] = d * neighbour_inv_length_[e];
+        }
+
+    // Binding.
+    k_ = int(std::min<std::size_t>(std::size_t(settings.max_influences), np));
+    const std::size_t k = std::size_t(k_);
+    const std::size_t query = std::min(k + 1, np);  // the (k+1)-th sets where weights reach 0
+    influence_particle_.resize(nv * k);
+    influence_weight_.resize(nv * k);
+    influence_offset_.resize(nv * k);
+    const ParticleCloud cloud{rest_particles_};
+    const KdTree tree(3, cloud, nanoflann::KDTreeSingleIndexAdaptorParams(10));
+    SerialExecutor serial;
+    executor_or_serial(exec, serial).parallel_for(nv, vertex_grain, [&](std::size_t begin, std::size_t end) {
+        uint32_t idx[max_supported_influences + 1];
+        float dist2[max_supported_influences + 1];
+        for (std::size_t v = begin; v < end; ++v) {
+            const Vec3 p = rest_mesh.positions[v];
+            const float q[3] = {p.x, p.y, p.z};
+            const std::size_t found = tree.knnSearch(q, query, idx, dist2);
+            uint32_t* out_p = &influence_particle_[v * k];
+            float* out_w = &influence_weight_[v * k];
+            Vec3* out_o = &influence_offset_[v * k];
+            for (std::size_t s = 0; s < k; ++s) {
+                // found >= k since k <= np; the guard only keeps the indexing safe.
+                out_p[s] = idx[std::min(s, found - 1)];
+                out_o[s] = p - rest_particles_[out_p[s]];
+            }
+            float inv[max_supported_influences];
+            float sum = 0;
+            if (dist2[0] == 0) {
+                std::fill(inv, inv + k, 0.0f);
+                inv[0] = 1;
+            } else {
+                const float cutoff = found > k ? 1.0f / std::sqrt(dist2[k]) : 0.0f;
+                for (std::size_t s = 0; s < k; ++s) {
+                    inv[s] = std::max(0.0f, 1.0f / std::sqrt(dist2[s]) - cutoff);
+                    sum += inv[s];
+                }
+                if (!(sum > 0))  // all k tie with the (k+1)-th: plain inverse distance
+                    for (std::size_t s = 0; s < k; ++s) inv[s] = 1.0f / std::sqrt(dist2[s]);
+            }
+            sum = 0;
+            for (std::size_t s = 0; s < k; ++s) sum += inv[s];
+            for (std::size_t s = 0; s < k; ++s) out_w[s] = inv[s] / sum;
+        }
+    });
+
+    rest_normals_ = rest_mesh.normals;
+    if (rest_normals_.empty() && nv > 0) {
+        Mesh copy = rest_mesh;
+        compute_normals(copy);
+        rest_normals_ = std::move(copy.normals);
+    }
+    for (Vec3& n : rest_normals_) {
+        n = normalize(n);
+        if (n == Vec3{}) n = {0, 1, 0};
+    }
+
+    frames_.assign(np, Mat3::zero());
+    rotations_.assign(np, Quat{});
+    rotation_matrices_.assign(np, Mat3{});
+    deformed_.name = rest_mesh.name;
+    deformed_.positions = rest_mesh.positions;
+    deformed_.normals = rest_normals_;
+    deformed_.uvs = rest_mesh.uvs;
+    deformed_.indices = rest_mesh.indices;
+}
+
+void Skin::reset_rotations() {
+    std::fill(rotations_.begin(), rotations_.end(), Quat{});
+    cold_ = true;
+}
+
+void Skin::update(std::span<const Vec3> particles, TaskExecutor* exec) {
+    if (particles.size() != rest_particles_.size())
+        invalid("update with " + std::to_string(particles.size()) + " particles, bound to " +
+                std::to_string(rest_particles_.size()));
+    SerialExecutor serial;
+    TaskExecutor& ex = executor_or_serial(exec, serial);
+    current_ = particles;
+    // The bodies capture only this, so std::function stores them without allocating.
+    ex.parallel_for(rest_particles_.size(), particle_grain,
+                    [this](std::size_t begin, std::size_t end) { update_particles(begin, end); });
+    cold_ = false;
+    if (settings_.method == SkinSettings::Method::linear)
+        ex.parallel_for(vertex_count(), vertex_grain,
+                        [this](std::size_t begin, std::size_t end) { update_vertices_linear(begin, end); });
+    else
+        ex.parallel_for(vertex_count(), vertex_grain,
+                        [this](std::size_t begin, std::size_t end) { update_vertices_dual_quaternion(begin, end); });
+    current_ = {};
+}
+
+void Skin::update_particles(std::size_t begin, std::size_t end) {
+    const std::span<const Vec3> x = current_;
+    for (std::size_t i = begin; i < end; ++i) {
+        // A = sum_j (x_j - x_i) / |D| (D / |D|)^T with D = X_j - X_i; the product of the two
+        // scaled vectors keeps the rest A exactly symmetric, so the rest rotation is exactly
+        // the identity.
+        float a[3][3] = {};
+        const Vec3 xi = x[i];
+        for (uint32_t e = neighbour_begin_[i]; e < neighbour_begin_[i + 1]; ++e) {
+            const Vec3 d = (x[neighbour_[e]] - xi) * neighbour_inv_length_[e];
+            const Vec3 n = neighbour_direction_[e];
+            for (int r = 0; r < 3; ++r) {
+                a[r][0] += d[r] * n.x;
+                a[r][1] += d[r] * n.y;
+                a[r][2] += d[r] * n.z;
+            }
+        }
+        Mat3& f = frames_[i];
+        for (int r = 0; r < 3; ++r)
+            for (int c = 0; c < 3; ++c) f.m[r][c] = a[r][c];
+        if (cold_) rotations_[i] = quat_from_matrix(f);
+    }
+    extract_rotations(std::span<const Mat3>(frames_).subspan(begin, end - begin),
+                      std::span<Quat>(rotations_).subspan(begin, end - begin), settings_.rotation_iterations);
+    for (std::size_t i = begin; i < end; ++i) rotation_matrices_[i] = matrix_of(rotations_[i]);
+}
+
+void Skin::update_vertices_linear(std::size_t begin, std::size_t end) {
+    const std::span<const Vec3> x = current_;
+    const std::size_t k = std::size_t(k_);
+    for (std::size_t v = begin; v < end; ++v) {
+        const uint32_t* p = &influence_particle_[v * k];
+        const float* w = &influence_weight_[v * k];
+        const Vec3* o = &influence_offset_[v * k];
+        const Vec3 n0 = rest_normals_[v];
+        Vec3 pos{}, nrm{};
+        for (std::size_t s = 0; s < k; ++s) {
+            const Mat3& r = rotation_matrices_[p[s]];
+            pos += w[s] * (r * o[s] + x[p[s]]);
+            nrm += w[s] * (r * n0);
+        }
+        deformed_.positions[v] = pos;
+        // Opposed rotations can cancel the blend: then the nearest particle's alone.
+        const Vec3 unit = normalize(nrm);
+        deformed_.normals[v] = unit == Vec3{} ? normalize(rotation_matrices_[p[0]] * n0) : unit;
+    }
+}
+
+void Skin::update_vertices_dual_quaternion(std::size_t begin, std::size_t end) {
+    const std::span<const Vec3> x = current_;
+    const std::size_t k = std::size_t(k_);
+    for (std::size_t v = begin; v < end; ++v) {
+        const uint32_t* p = &influence_particle_[v * k];
+        const float* w = &influence_weight_[v * k];
+        // Transforms taken about the nearest particle (rest X0 -> current x0), so every
+        // translation is of the size of the neighbourhood, not of the world coordinates:
+        // u -> R_j u + R_j (X0 - X_j) + (x_j - x0) for u = v - X0.
+        const uint32_t j0 = p[0];
+        const Quat q0 = rotations_[j0];
+        Quat br{0, 0, 0, 0}, bd{0, 0, 0, 0};
+        for (std::size_t s = 0; s < k; ++s) {
+            const uint32_t j = p[s];
+            const Quat q = rotations_[j];
+            const Vec3 t = rotation_matrices_[j] * (rest_particles_[j0] - rest_particles_[j]) + (x[j] - x[j0]);
+            // Dual part 0.5 (0, t) q; antipodal quaternions are flipped to q0's hemisphere.
+            const Quat d = Quat{0, 0.5f * t.x, 0.5f * t.y, 0.5f * t.z} * q;
+            const float sw = (q.w * q0.w + q.x * q0.x + q.y * q0.y + q.z * q0.z) < 0 ? -w[s] : w[s];
+            br = {br.w + sw * q.w, br.x + sw * q.x, br.y + sw * q.y, br.z + sw * q.z};
+            bd = {bd.w + sw * d.w, bd.x + sw * d.x, bd.y + sw * d.y, bd.z + sw * d.z};
+        }
+        // |br| >= w_0 > 0: the nearest particle's term is aligned with itself.
+        const float inv = 1.0f / std::sqrt(br.w * br.w + br.x * br.x + br.y * br.y + br.z * br.z);
+        const Quat r{br.w * inv, br.x * inv, br.y * inv, br.z * inv};
+        const Quat d{bd.w * inv, bd.x * inv, bd.y * inv, bd.z * inv};
+        // Translation 2 (d r*).xyz = 2 (r_w d - d_w r + r x d).
+        const Vec3 rv{r.x, r.y, r.z}, dv{d.x, d.y, d.z};
+        const Vec3 t = 2.0f * (r.w * dv - d.w * rv + cross(rv, dv));
+        const Mat3 m = matrix_of(r);
+        deformed_.positions[v] = x[j0] + (m * influence_offset_[v * k] + t);
+        const Vec3 unit = normalize(m * rest_normals_[v]);
+        deformed_.normals[v] = unit == Vec3{} ? Vec3{0, 1, 0} : unit;
+    }
+}
+
+}  // namespace pbdeform
