@@ -51,6 +51,12 @@ if(PBDEFORM_BUILD_APPS)
   target_compile_options(pbdeform_cli PRIVATE ${PBDEFORM_WARNINGS} ${PBDEFORM_FP_FLAGS})
   target_link_libraries(pbdeform_cli PRIVATE pbdeform nlohmann_json::nlohmann_json)
   install(TARGETS pbdeform_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+  # `pbdeform plot` always; the OpenGL renderer, `pbdeform render` and pbdeform-viewer behind
+  # PBDEFORM_BUILD_VIEWER (defined there: on when EGL, GLFW and imgui are found, else off).
+  add_subdirectory(apps/render)
+  if(PBDEFORM_BUILD_VIEWER)
+    add_subdirectory(apps/viewer)
+  endif()
 endif()
 
 # Install with an exported package so find_package(pbdeform) works.

@@ -10,6 +10,9 @@ packages=(
   libtbb-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   libbullet-dev
+  # renderer, `pbdeform render` and the viewer; Mesa's software rasteriser renders headless
+  libegl-dev libgl-dev libglfw3-dev libimgui-dev libgl1-mesa-dri libegl-mesa0 libglx-mesa0
+  xvfb xauth
 )
 
 missing=()

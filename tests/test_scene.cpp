@@ -177,7 +177,7 @@ INSTANTIATE_TEST_SUITE_P(
         BadCase{"capsule_missing_b", R"({ "colliders": [ { "type": "capsule", "a": [0,0,0], "radius": 0.1 } ] })",
                 "/colliders/0/b", "missing key"},
         BadCase{"later_tets", body(R"(, "tets": { "model": "volume" })"), "/bodies/0/tets", "not supported yet"},
-        BadCase{"later_skin", body(R"(, "skin": { "mesh": "x.obj" })"), "/bodies/0/skin", "not supported yet"},
+        BadCase{"skin_missing_mesh", body(R"(, "skin": { "mesh": "x.obj" })"), "/bodies/0/skin/mesh", "cannot load 'x.obj': "},
         BadCase{"later_plastic", body(R"(, "links": { "neighbourhood": 6, "plastic": { "yield": 0.1 } })"), "/bodies/0/links/plastic", "not supported yet"},
         BadCase{"later_mesh_collider", R"({ "colliders": [ { "type": "mesh", "mesh": "a.obj" } ] })", "/colliders/0/type", "not supported yet"},
         BadCase{"duration_negative", R"({ "duration": -1 })", "/duration", ">= 0"}),

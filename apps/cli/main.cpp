@@ -17,8 +17,11 @@
 
 #include "pbdeform/export.h"
 #include "pbdeform/scene.h"
+#include "pbdeform/skin.h"
 #include "pbdeform/version.h"
 #include "pbdeform/world.h"
+
+#include "commands.h"
 
 namespace fs = std::filesystem;
 using json = nlohmann::ordered_json;
@@ -30,8 +33,13 @@ constexpr int kBadInput = 2;
 constexpr int kRunFailure = 1;
 
 const char* kUsage =
-    "usage: pbdeform run SCENE.json --out DIR [--duration S] [--threads N] [--obj-every K] [--quiet]\n"
+    "usage: pbdeform run SCENE.json --out DIR [--duration S] [--threads N] [--obj-every K] [--gltf FILE] [--quiet]\n"
+    "         --obj-every K  every K-th frame DIR/frames/NNNNN.obj: skinned meshes, else particles and links\n"
+    "         --gltf FILE    a .glb morph-target animation of the skinned meshes (every frame, or\n"
+    "                        every K-th with --obj-every K)\n"
     "       pbdeform validate SCENE.json\n"
+    "       pbdeform render SCENE.json --out DIR [--width W] [--height H] [--every K] [--duration S] [--mp4] [--strip FILE]\n"
+    "       pbdeform plot DIR [--out FILE]\n"
     "       pbdeform --version\n";
 
 int usage_error(const std::string& what) {
@@ -52,6 +60,7 @@ struct RunArgs {
     std::optional<double> duration;
     std::optional<int> threads;
     int obj_every = 0;
+    std::string gltf;
     bool quiet = false;
 };
 
@@ -88,6 +97,10 @@ std::optional<int> parse_run_args(int argc, char** argv, RunArgs& a) {
             int n;
             if (!v || !parse_value(*v, n) || n < 1) return usage_error("--obj-every needs an integer >= 1");
             a.obj_every = n;
+        } else if (k == "--gltf") {
+            auto v = value("--gltf");
+            if (!v || v->empty()) return usage_error("--gltf needs a file name");
+            a.gltf = *v;
         } else if (k == "--quiet") {
             a.quiet = true;
         } else if (!k.empty() && k[0] == '-') {
@@ -120,12 +133,44 @@ std::optional<World> build(const io::Scene& scene, const std::string& path) {
     }
 }
 
+// What cage::from_mesh made for each mesh_cage body.
+void report_mesh_cages(const io::Scene& scene) {
+    for (std::size_t b = 0; b < scene.bodies.size(); ++b) {
+        if (b >= scene.mesh_cages.size() || !scene.mesh_cages[b]) continue;
+        const auto& mc = *scene.mesh_cages[b];
+        const auto& r = mc.report;
+        std::cerr << "pbdeform: body '" << scene.bodies[b].name << "': mesh_cage of " << mc.mesh_file.string() << " at "
+                  << mc.spacing << " m: " << r.particles << " particles, " << r.links << " links (" << r.particles
+                  << " of " << r.grid_points << " grid points " << r.grid[0] << " x " << r.grid[1] << " x " << r.grid[2]
+                  << "; " << r.flipped_faces << " flipped faces turned, " << r.open_edges << " open edges)\n";
+    }
+}
+
+// One Skin per body with "skin", bound to the body's rest particles; a mesh that cannot be
+// bound is bad input, reported before anything is written.
+std::optional<std::vector<std::optional<Skin>>> bind_skins(const io::Scene& scene, const World& world,
+                                                           const std::string& path, TaskExecutor* exec) {
+    std::vector<std::optional<Skin>> skins(world.body_count());
+    for (std::size_t b = 0; b < world.body_count() && b < scene.skins.size(); ++b) {
+        if (!scene.skins[b]) continue;
+        try {
+            skins[b].emplace(scene.skins[b]->mesh, world, world.body_at(b), scene.skins[b]->settings, exec);
+        } catch (const std::invalid_argument& e) {
+            std::cerr << path << ": /bodies/" << b << "/skin: " << e.what() << '\n';
+            return std::nullopt;
+        }
+    }
+    return skins;
+}
+
 int cmd_validate(int argc, char** argv) {
     if (argc != 3) return usage_error("validate takes one scene file");
     auto scene = load_or_report(argv[2]);
     if (!scene) return kBadInput;
     auto world = build(*scene, argv[2]);
     if (!world) return kBadInput;
+    if (!bind_skins(*scene, *world, argv[2], nullptr)) return kBadInput;
+    report_mesh_cages(*scene);
     std::cerr << argv[2] << ": valid: " << world->body_count() << " bodies, " << world->particle_count()
               << " particles, " << world->link_count() << " links, " << world->collider_count() << " colliders\n";
     return 0;
@@ -156,11 +201,12 @@ private:
     std::chrono::steady_clock::time_point shown_{};
 };
 
-bool write_frame_obj(const fs::path& dir, long frame, const World& world) {
+// meshes[i]: body i's skinned mesh, or null for its particles and links.
+bool write_frame_obj(const fs::path& dir, long frame, const World& world, const std::vector<const Mesh*>& meshes) {
     char name[32];
     std::snprintf(name, sizeof name, "%05ld.obj", frame);
     std::ofstream f(dir / name);
-    io::write_particles_obj(f, world);
+    io::write_frame_obj(f, world, meshes);
     return bool(f);
 }
 
@@ -182,6 +228,33 @@ int cmd_run(int argc, char** argv) {
         exec = make_tbb_executor(threads);
         world.set_executor(exec.get());
     }
+    auto bound = bind_skins(*scene, world, a.scene, exec.get());
+    if (!bound) return kBadInput;
+    std::vector<std::optional<Skin>>& skins = *bound;
+    std::vector<const Mesh*> skinned(world.body_count(), nullptr);  // for the OBJ frames
+    Mesh gltf_rest;  // the skinned meshes as one, for --gltf
+    for (std::size_t b = 0; b < skins.size(); ++b) {
+        if (!skins[b]) continue;
+        skinned[b] = &skins[b]->mesh();
+        const Mesh& m = skins[b]->mesh();
+        const auto base = std::uint32_t(gltf_rest.positions.size());
+        gltf_rest.name += (gltf_rest.name.empty() ? "" : "+") + world.body_settings(world.body_at(b)).name;
+        gltf_rest.positions.insert(gltf_rest.positions.end(), m.positions.begin(), m.positions.end());
+        gltf_rest.normals.insert(gltf_rest.normals.end(), m.normals.begin(), m.normals.end());
+        for (std::uint32_t i : m.indices) gltf_rest.indices.push_back(base + i);
+    }
+    // uvs only when every skinned mesh has them, else none (one per vertex or none).
+    bool all_uvs = !gltf_rest.positions.empty();
+    for (const auto& sk : skins)
+        if (sk && sk->mesh().uvs.empty()) all_uvs = false;
+    if (all_uvs)
+        for (const auto& sk : skins)
+            if (sk) gltf_rest.uvs.insert(gltf_rest.uvs.end(), sk->mesh().uvs.begin(), sk->mesh().uvs.end());
+    if (!a.gltf.empty() && gltf_rest.positions.empty()) {
+        std::cerr << a.scene << ": /bodies: --gltf needs a body with \"skin\", found none\n";
+        return kBadInput;
+    }
+    if (!a.quiet) report_mesh_cages(*scene);
 
     const fs::path out = a.out;
     std::error_code ec;
@@ -195,7 +268,25 @@ int cmd_run(int argc, char** argv) {
 
     std::ofstream stats(out / "stats.csv");
     stats << "t,kinetic_energy,max_penetration,broken_links,max_link_strain,wall_ms\n";
-    if (a.obj_every > 0) write_frame_obj(frames_dir, 0, world);
+    // Frames go out every obj_every-th frame as OBJ, and to the glb every frame or every
+    // obj_every-th; skins are updated only for a frame that goes out.
+    const long gltf_every = a.obj_every > 0 ? a.obj_every : 1;
+    std::vector<std::vector<Vec3>> gltf_frames;
+    auto output_frame = [&](long f) {
+        const bool obj = a.obj_every > 0 && f % a.obj_every == 0;
+        const bool glb = !a.gltf.empty() && f % gltf_every == 0;
+        if (!obj && !glb) return;
+        for (std::size_t b = 0; b < skins.size(); ++b)
+            if (skins[b]) skins[b]->update(world, world.body_at(b), exec.get());
+        if (obj) write_frame_obj(frames_dir, f, world, skinned);
+        if (glb) {
+            std::vector<Vec3>& frame = gltf_frames.emplace_back();
+            frame.reserve(gltf_rest.positions.size());
+            for (const auto& sk : skins)
+                if (sk) frame.insert(frame.end(), sk->positions().begin(), sk->positions().end());
+        }
+    };
+    output_frame(0);
 
     std::vector<double> wall_ms;
     wall_ms.reserve(std::size_t(std::max(frames, 0L)));
@@ -211,7 +302,7 @@ int cmd_run(int argc, char** argv) {
             for (float s : world.link_strains(world.body_at(b))) max_strain = std::max(max_strain, std::fabs(s));
         stats << io::format_float(float(world.time())) << ',' << world.kinetic_energy() << ','
               << io::format_float(world.max_penetration()) << ",0," << io::format_float(max_strain) << ',' << ms << '\n';
-        if (a.obj_every > 0 && f % a.obj_every == 0) write_frame_obj(frames_dir, f, world);
+        output_frame(f);
         progress.update(world.time());
         if ((bad = world.find_non_finite())) break;
     }
@@ -248,12 +339,19 @@ int cmd_run(int argc, char** argv) {
     }
     summary["bodies"] = std::move(bodies);
     json colliders = json::array();
-    for (const auto& c : scene->colliders) {
+    for (std::size_t i = 0; i < scene->colliders.size(); ++i) {
+        const auto& c = scene->colliders[i];
         json e = {{"type", c.type}};
-        if (auto* s = std::get_if<Sphere>(&c.settings.shape)) e["center"] = vec(s->center);
-        if (auto* bx = std::get_if<Box>(&c.settings.shape)) e["center"] = vec(bx->center);
-        if (auto* cp = std::get_if<Capsule>(&c.settings.shape)) e["center"] = vec((cp->a + cp->b) * 0.5f);
-        if (c.type != "plane") e["velocity"] = vec({0, 0, 0});
+        if (c.type != "plane") {
+            ColliderState st = world.collider_state(world.collider_at(i));
+            e["center"] = vec(st.position);
+            e["velocity"] = vec(st.velocity);
+            if (c.settings.motion != Motion::fixed) {
+                e["motion"] = c.settings.motion == Motion::dynamic ? "dynamic" : "kinematic";
+                e["angular_velocity"] = vec(st.angular_velocity);
+                e["active"] = st.active;
+            }
+        }
         colliders.push_back(std::move(e));
     }
     summary["colliders"] = std::move(colliders);
@@ -265,10 +363,19 @@ int cmd_run(int argc, char** argv) {
                   << "', particle " << bad->particle << ", at t = " << world.time() << " s\n";
         return kRunFailure;
     }
+    if (!a.gltf.empty()) {
+        try {
+            write_glb(a.gltf, gltf_rest, gltf_frames, float(1.0 / (double(dt) * double(gltf_every))));
+        } catch (const MeshError& e) {
+            std::cerr << "pbdeform: --gltf: " << e.what() << '\n';
+            return kRunFailure;
+        }
+    }
     if (!a.quiet) {
         std::cerr << "pbdeform: " << wall_ms.size() << " frames, " << world.particle_count() << " particles, "
                   << world.link_count() << " links, median " << sorted[sorted.size() / 2] << " ms/frame; wrote "
-                  << out.string() << "/{summary.json,final.json,stats.csv}" << (a.obj_every ? ", frames/" : "") << '\n';
+                  << out.string() << "/{summary.json,final.json,stats.csv}" << (a.obj_every ? ", frames/" : "")
+                  << (a.gltf.empty() ? "" : ", " + a.gltf) << '\n';
     }
     return 0;
 }
@@ -281,6 +388,8 @@ int main(int argc, char** argv) {
     try {
         if (cmd == "run") return cmd_run(argc, argv);
         if (cmd == "validate") return cmd_validate(argc, argv);
+        if (cmd == "render") return cli::cmd_render(argc, argv);
+        if (cmd == "plot") return cli::cmd_plot(argc, argv);
         if (cmd == "--version") {
             std::cout << "pbdeform " << PBDEFORM_VERSION << '\n';
             return 0;

@@ -1,6 +1,9 @@
 // Building a body's particle graph from a shape.
 #pragma once
 
+#include <cstddef>
+
+#include "pbdeform/mesh.h"
 #include "pbdeform/settings.h"
 
 namespace pbdeform::cage {
@@ -17,5 +20,33 @@ std::array<std::int64_t, 3> lattice_counts(Vec3 min, Vec3 max, float spacing);
 
 // Greedy colouring of links (links of one colour share no particle), in link order.
 std::vector<std::uint16_t> colour_links(const std::vector<Link>& links, std::size_t particle_count);
+
+// What from_mesh made, for the command to print.
+struct MeshCageReport {
+    std::array<int, 3> grid{0, 0, 0};  // grid points per axis over the mesh bounds
+    std::size_t grid_points = 0;       // grid[0] * grid[1] * grid[2], each tested
+    std::size_t particles = 0;         // grid points kept (inside or on the surface)
+    std::size_t links = 0;
+    std::size_t flipped_faces = 0;     // triangles turned to agree with their neighbours
+    std::size_t open_edges = 0;        // edges with one triangle: holes or cracks
+};
+
+struct MeshCage {
+    Cage cage;
+    MeshCageReport report;
+};
+
+// Particles on the grid points inside a closed mesh. The grid has spacing `spacing` and is
+// centred in the mesh bounds (round-off aside, floor(extent / spacing) + 1 points per
+// axis), so a box mesh whose sides are multiples of the spacing gives cage::lattice's
+// points. A point is kept when its generalised winding number is >= 1/2 (robust to small
+// holes; isolated flipped triangles are turned first), or when it lies on the surface
+// (within 1e-4 spacing) and is not outside an open sheet. Particles keep the grid's
+// x-fastest order; links join kept grid neighbours (6, 18, 26; 0: none) in the offset x
+// parity colour classes of cage::lattice. lattice_dims is filled only when every grid point
+// is kept. Throws std::invalid_argument: a bad spacing or neighbourhood, a mesh without
+// triangles or with an index out of range, a non-finite vertex, more than 2^24 grid
+// points, or no grid point inside the mesh (a mesh too thin for the spacing).
+MeshCage from_mesh(const Mesh& mesh, float spacing, int neighbourhood = 26);
 
 }  // namespace pbdeform::cage

@@ -56,6 +56,14 @@ Mesh make_torus(float major, float minor, int major_segments, int minor_segments
 // written with 9 significant digits so a load gives the same values back.
 void write_obj(std::ostream& out, const Mesh& mesh, std::string_view object_name);
 
+// The next 1-based v, vt and vn indices of an OBJ file that holds several objects.
+struct ObjIndices {
+    std::size_t v = 1, vt = 1, vn = 1;
+};
+// write_obj for one object of many: faces index from `next`, which is advanced past the
+// vertices, uvs and normals written.
+void write_obj(std::ostream& out, const Mesh& mesh, std::string_view object_name, ObjIndices& next);
+
 // Binary glTF 2.0 of the rest mesh with one morph target per frame (position and normal
 // differences from rest) and an animation that switches the targets' weights on in turn
 // at fps frames per second (linear in between). Each frame must have one position per

@@ -7,7 +7,10 @@
 #include <string_view>
 #include <vector>
 
+#include "pbdeform/cage.h"
+#include "pbdeform/mesh.h"
 #include "pbdeform/settings.h"
+#include "pbdeform/skin.h"
 #include "pbdeform/world.h"
 
 namespace pbdeform::io {
@@ -27,11 +30,28 @@ struct SceneCollider {
     ColliderSettings settings;
 };
 
+// A body's "skin": the render mesh (loaded and checked by the loader) and how to bind it.
+// The World never sees it; the command binds a Skin after make_world.
+struct SkinDesc {
+    std::filesystem::path mesh_file;  // as resolved against the scene file's folder
+    Mesh mesh;
+    SkinSettings settings;
+};
+
+// A body made by "mesh_cage": which mesh, at what spacing, and what cage::from_mesh made.
+struct MeshCageDesc {
+    std::filesystem::path mesh_file;
+    float spacing = 0;
+    cage::MeshCageReport report;
+};
+
 struct Scene {
     std::filesystem::path file;
     double duration = 2.0;
     SolverSettings solver;
     std::vector<BodySettings> bodies;
+    std::vector<std::optional<SkinDesc>> skins;            // parallel to bodies
+    std::vector<std::optional<MeshCageDesc>> mesh_cages;   // parallel to bodies
     std::vector<SceneCollider> colliders;
 };
 

@@ -55,7 +55,7 @@ struct BodySettings {
     std::vector<std::uint32_t> fixed;  // pinned particle indices (inverse mass 0)
 };
 
-// Collider shapes. Static in this version: they never move.
+// Collider shapes, in world space at creation.
 struct Plane {
     Vec3 normal{0, 1, 0};  // unit; the solid side is where dot(normal, x) < offset
     float offset = 0;
@@ -75,10 +75,20 @@ struct Capsule {
 };
 using Shape = std::variant<Plane, Sphere, Box, Capsule>;
 
+// How a collider moves. fixed: never. dynamic: a rigid body with mass and inertia, moved by
+// gravity and contacts, pushing soft bodies back (two-way). kinematic: moves at its set
+// velocities whatever it touches (pushes, is never pushed). Planes can only be fixed.
+enum class Motion : std::uint8_t { fixed, dynamic, kinematic };
+
 struct ColliderSettings {
-    Shape shape = Plane{};
+    Shape shape = Plane{};  // for moving colliders, the pose at spawn time
     float friction = 0.5f;
     float restitution = 0.0f;
+    Motion motion = Motion::fixed;
+    float mass = 0;                    // kg, dynamic only (> 0)
+    Vec3 velocity{0, 0, 0};            // m/s, dynamic: initial; kinematic: constant
+    Vec3 angular_velocity{0, 0, 0};    // rad/s, same
+    float spawn_time = 0;              // s: absent from the world before this time
 };
 
 }  // namespace pbdeform

@@ -13,6 +13,7 @@
 #include "pbdeform/executor.h"
 #include "pbdeform/math.h"
 #include "pbdeform/mesh.h"
+#include "pbdeform/world.h"
 
 namespace pbdeform {
 
@@ -38,6 +39,15 @@ public:
     Skin(const Mesh& rest_mesh, std::span<const Vec3> rest_particles,
          std::span<const std::array<uint32_t, 2>> links, SkinSettings settings = {},
          TaskExecutor* exec = nullptr);
+
+    // Binds to a body of a World: its rest particles and links as its settings describe them
+    // (world.body_settings(body).cage), whatever the body has done since. Throws like the
+    // constructor above, and std::invalid_argument for an id the World does not know.
+    Skin(const Mesh& rest_mesh, const World& world, BodyId body, SkinSettings settings = {},
+         TaskExecutor* exec = nullptr);
+
+    // update() with the body's current particles; allocates their copy (World::positions).
+    void update(const World& world, BodyId body, TaskExecutor* exec = nullptr);
 
     // Deforms the mesh to the particles' current positions (one per rest particle; throws
     // std::invalid_argument otherwise). Particle frame: A_i = sum_j (x_j - x_i)(X_j - X_i)^T

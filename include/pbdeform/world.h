@@ -31,6 +31,14 @@ struct NonFinite {
     std::uint32_t particle = 0;  // index within the body
 };
 
+// Where a collider is and how it moves (fixed ones: position and zero velocities).
+struct ColliderState {
+    Vec3 position;  // centre (sphere, box), segment midpoint (capsule), origin (plane)
+    Quat rotation;
+    Vec3 velocity, angular_velocity;
+    bool active = true;  // false before its spawn_time
+};
+
 // Per-frame timings, for benchmarks and the viewer (wall clock, ms).
 struct StepTimings {
     double constraints_ms = 0, collision_ms = 0, integrate_ms = 0;
@@ -68,6 +76,9 @@ public:
     ColliderId collider_at(std::size_t i) const;
     const BodySettings& body_settings(BodyId id) const;
     const ColliderSettings& collider_settings(ColliderId id) const;
+    ColliderState collider_state(ColliderId id) const;
+    Vec3 collider_linear_momentum(ColliderId id) const;              // 0 unless dynamic
+    Vec3 collider_angular_momentum(ColliderId id, Vec3 about) const;  // 0 unless dynamic
     std::size_t particle_count(BodyId id) const;
     std::vector<Vec3> positions(BodyId id) const;       // in the body's own order
     std::vector<Vec3> velocities(BodyId id) const;
@@ -76,9 +87,11 @@ public:
     Vec3 position(BodyId id, std::uint32_t particle) const;
     Vec3 center_of_mass(BodyId id) const;
     Vec3 linear_momentum(BodyId id) const;
+    Vec3 angular_momentum(BodyId id, Vec3 about) const;
     Vec3 mean_velocity(BodyId id) const;                // mass-weighted
     float mass(BodyId id) const;
     Aabb aabb(BodyId id) const;
+    // Kinetic energy of the soft bodies and dynamic colliders (J).
     double kinetic_energy() const;
     // Deepest penetration of a particle's sphere into a collider (m), 0 when none.
     float max_penetration() const;

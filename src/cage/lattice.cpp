@@ -5,20 +5,11 @@
 #include <string>
 
 #include "pbdeform/cage.h"
+#include "cage/neighbours.h"
 
 namespace pbdeform::cage {
 
-namespace {
-
-// Half of the 26-neighbourhood: each unordered neighbour pair appears once. The first 3
-// make the 6-neighbourhood, the first 9 the 18-neighbourhood.
-constexpr int kOffsets[13][3] = {
-    {1, 0, 0},  {0, 1, 0},  {0, 0, 1},                                        // axes
-    {1, 1, 0},  {1, -1, 0}, {1, 0, 1}, {1, 0, -1}, {0, 1, 1}, {0, 1, -1},     // face diagonals
-    {1, 1, 1},  {1, 1, -1}, {1, -1, 1}, {1, -1, -1},                          // body diagonals
-};
-
-}  // namespace
+using detail::kOffsets;
 
 std::array<std::int64_t, 3> lattice_counts(Vec3 min, Vec3 max, float spacing) {
     if (!(spacing > 0) || !std::isfinite(spacing))
@@ -55,7 +46,7 @@ Cage lattice(Vec3 min, Vec3 max, float spacing, int neighbourhood) {
                 c.positions.push_back({min.x + float(ix) * spacing, min.y + float(iy) * spacing,
                                        min.z + float(iz) * spacing});
 
-    const int offsets = neighbourhood == 6 ? 3 : neighbourhood == 18 ? 9 : neighbourhood == 26 ? 13 : 0;
+    const int offsets = detail::offset_count(neighbourhood);
     auto index = [&](int ix, int iy, int iz) { return std::uint32_t(ix + nx * (iy + ny * iz)); };
     // Colour class = offset x parity of the start point: two links of one offset whose start
     // points share the parity of every coordinate cannot share a particle, because the

@@ -125,4 +125,25 @@ SurfacePoint closest_surface(const ColliderRt& c, Vec3 p) {
     return {1e30f, {0, 1, 0}};
 }
 
+float sweep_fixed(const ColliderRt& c, Vec3 from, Vec3 to, float radius) {
+    if (c.type == ShapeType::plane) return 2;  // a half-space: the discrete test never misses
+    const Vec3 d = to - from;
+    const float len = length(d);
+    if (len == 0) return 2;
+    // Conservative advancement: the distance to a convex shape never shrinks faster than
+    // the point moves, so stepping by it cannot overshoot the surface.
+    float t = 0;
+    const float tolerance = std::max(0.05f * radius, 1e-5f);
+    float dist = closest_surface(c, from).distance - radius;
+    if (dist <= 0) return 2;  // already touching: the discrete contact handles it
+    for (int it = 0; it < 48; ++it) {
+        if (dist < tolerance) return t;
+        t += dist / len;
+        if (t > 1) return 2;
+        dist = closest_surface(c, from + d * t).distance - radius;
+        if (dist <= 0) return t;
+    }
+    return 2;
+}
+
 }  // namespace pbdeform::collision

@@ -45,4 +45,8 @@ inline bool may_touch(const ColliderRt& c, Vec3 p, float r) {
            p.y - r <= c.bounds_max.y && p.z + r >= c.bounds_min.z && p.z - r <= c.bounds_max.z;
 }
 
+// Continuous collision against fixed colliders: where the segment from -> to enters the
+// shape grown by radius, returns the entry fraction in [0, 1]; else a value > 1.
+float sweep_fixed(const ColliderRt& c, Vec3 from, Vec3 to, float radius);
+
 }  // namespace pbdeform::collision

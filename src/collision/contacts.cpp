@@ -15,11 +15,32 @@ float filtered_normal(float memory, float depth) { return memory > 0 ? 0.5f * (m
 
 void solve_contacts(P4* x, const P4* x_prev, const Vec3* v, const ParticleMaterial& mat,
                     const std::vector<ColliderRt>& colliders, std::size_t begin, std::size_t end,
-                    ContactBuffer& contacts) {
+                    ContactBuffer& contacts, bool ccd) {
     for (std::size_t i = begin; i < end; ++i) {
         P4& p = x[i];
         if (p.w == 0) continue;
         const float r = mat.radius[i];
+        // A particle that moved more than half its radius could have crossed a thin
+        // collider: stop it where its swept sphere first enters one.
+        if (ccd) {
+            const Vec3 from = xyz(x_prev[i]), step = diff(p, x_prev[i]);
+            if (length2(step) > 0.25f * r * r) {
+                float first = 2;
+                const Vec3 lo = vmin(from, from + step), hi = vmax(from, from + step);
+                for (const ColliderRt& c : colliders) {
+                    if (c.type == ShapeType::plane) continue;
+                    if (hi.x + r < c.bounds_min.x || lo.x - r > c.bounds_max.x || hi.y + r < c.bounds_min.y ||
+                        lo.y - r > c.bounds_max.y || hi.z + r < c.bounds_min.z || lo.z - r > c.bounds_max.z)
+                        continue;
+                    first = std::min(first, sweep_fixed(c, from, from + step, r));
+                }
+                if (first <= 1) {
+                    const double t = first;
+                    p.x = x_prev[i].x + double(step.x) * t, p.y = x_prev[i].y + double(step.y) * t,
+                    p.z = x_prev[i].z + double(step.z) * t;
+                }
+            }
+        }
         for (const ColliderRt& c : colliders) {
             Vec3 pos = xyz(p);
             if (!may_touch(c, pos, r)) continue;

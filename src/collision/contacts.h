@@ -59,9 +59,10 @@ struct ContactBuffer {
 };
 
 // Projects particles [begin, end) out of every collider, recording or updating contacts.
+// ccd: first sweep fast particles against thin colliders (once per substep).
 void solve_contacts(P4* x, const P4* x_prev, const Vec3* v, const ParticleMaterial& mat,
                     const std::vector<ColliderRt>& colliders, std::size_t begin, std::size_t end,
-                    ContactBuffer& contacts);
+                    ContactBuffer& contacts, bool ccd);
 
 // Dynamic friction and restitution on the velocities of the recorded contacts.
 void contact_velocities(Vec3* v, ContactBuffer& contacts, float h, float gravity_length);

@@ -9,6 +9,7 @@
 
 #include "collision/colliders.h"
 #include "collision/contacts.h"
+#include "collision/rigid.h"
 #include "constraints/links.h"
 #include "constraints/pins.h"
 #include "core/particles.h"
@@ -72,10 +73,20 @@ struct World::State {
     std::vector<BodyRec> bodies;
     std::vector<float> body_friction, body_restitution, body_damping_factor;
 
+    // Colliders in creation order; each is fixed (in `fixed`) or moving (in `rigids`).
     std::vector<ColliderSettings> collider_settings;
-    std::vector<collision::ColliderRt> colliders;
+    struct ColliderSlot {
+        bool rigid;
+        std::uint32_t index;
+    };
+    std::vector<ColliderSlot> collider_slot;
     std::vector<std::uint32_t> collider_generation;
+    std::vector<collision::ColliderRt> fixed;
+    std::vector<collision::Rigid> rigids;
     collision::ContactBuffer contacts;
+    std::vector<collision::RigidContact> rigid_contacts;
+    collision::ParticleRigidScratch rigid_scratch;
+    float min_radius = 0;  // smallest particle radius, for marching fast rigid bodies
 
     StepTimings timings;
 
@@ -85,8 +96,14 @@ struct World::State {
         return bodies[id.index];
     }
 
+    std::size_t collider(ColliderId id) const {
+        if (id.is_null() || id.index >= collider_settings.size() || collider_generation[id.index] != id.generation)
+            fail("invalid collider id");
+        return id.index;
+    }
+
     void rebuild_links();
-    void substep(float h);
+    void substep(float h, double t_start);
 };
 
 // Lays every body's links out by colour. Bodies never share particles, so colour c of one
@@ -135,7 +152,7 @@ void World::State::rebuild_links() {
     colour_order_seeded = UINT64_MAX;
 }
 
-void World::State::substep(float h) {
+void World::State::substep(float h, double t_start) {
     const Vec3 g = settings.gravity;
     const std::size_t n = x.size();
     const float inv_h = 1.0f / h, inv_h2 = inv_h * inv_h;
@@ -156,6 +173,25 @@ void World::State::substep(float h) {
             x[i].x += double(v[i].x) * hd, x[i].y += double(v[i].y) * hd, x[i].z += double(v[i].z) * hd;
         }
     });
+    for (auto& b : rigids) {
+        if (!b.active && t_start + 0.5 * double(h) >= double(b.spawn_time)) b.active = true;
+        collision::predict(b, g, h);
+        // A fast body could cross a thin fixed collider within the substep: stop it where
+        // its swept core first touches one (a box sweeps its inscribed sphere).
+        const Vec3 from{float(b.ppx), float(b.ppy), float(b.ppz)}, to = b.position();
+        const float core = b.shape.type == collision::ShapeType::box
+                               ? std::min({b.shape.half_extents.x, b.shape.half_extents.y, b.shape.half_extents.z})
+                               : b.shape.radius;
+        if (b.active && b.motion == Motion::dynamic && length2(to - from) > 0.25f * core * core) {
+            float first = 2;
+            for (const auto& c : fixed) first = std::min(first, collision::sweep_fixed(c, from, to, core));
+            if (first <= 1) {
+                b.px = b.ppx + double(to.x - from.x) * first, b.py = b.ppy + double(to.y - from.y) * first,
+                b.pz = b.ppz + double(to.z - from.z) * first;
+                collision::refresh_shape(b);
+            }
+        }
+    }
     auto t1 = std::chrono::steady_clock::now();
     timings.integrate_ms += std::chrono::duration<double, std::milli>(t1 - t0).count();
 
@@ -176,6 +212,7 @@ void World::State::substep(float h) {
 
     collision::ParticleMaterial mat{radius.data(), body_of.data(), body_friction.data(), body_restitution.data()};
     contacts.begin_substep(n);
+    rigid_contacts.clear();
     for (int it = 0; it < settings.iterations; ++it) {
         auto c0 = std::chrono::steady_clock::now();
         auto sweep_colour = [&](std::uint32_t c) {
@@ -190,8 +227,13 @@ void World::State::substep(float h) {
             for (auto c = colour_order.rbegin(); c != colour_order.rend(); ++c) sweep_colour(*c);
         auto c1 = std::chrono::steady_clock::now();
         timings.constraints_ms += std::chrono::duration<double, std::milli>(c1 - c0).count();
-        if (!colliders.empty())
-            collision::solve_contacts(x.data(), x_prev.data(), v.data(), mat, colliders, 0, n, contacts);
+        if (!fixed.empty())
+            collision::solve_contacts(x.data(), x_prev.data(), v.data(), mat, fixed, 0, n, contacts, it == 0);
+        for (std::uint32_t r = 0; r < rigids.size(); ++r) {
+            collision::solve_particles_rigid(x.data(), x_prev.data(), v.data(), mat, rigids[r], r, 0, n, min_radius,
+                                             rigid_scratch, rigid_contacts, it == 0);
+            collision::solve_rigid_fixed(rigids[r], r, fixed, h, rigid_contacts, it == 0);
+        }
         constraints::apply_pins(x.data(), pins);
         timings.collision_ms += ms_since(c1);
     }
@@ -205,7 +247,9 @@ void World::State::substep(float h) {
             v[i] = {float((x[i].x - x_prev[i].x) * f), float((x[i].y - x_prev[i].y) * f), float((x[i].z - x_prev[i].z) * f)};
         }
     });
+    for (auto& b : rigids) collision::update_velocity(b, h);
     collision::contact_velocities(v.data(), contacts, h, length(g));
+    collision::rigid_contact_velocities(rigids, v.data(), x.data(), rigid_contacts, h, length(g));
     timings.integrate_ms += ms_since(t2);
     ++substep_counter;
 }
@@ -296,6 +340,7 @@ BodyId World::add_body(const BodySettings& body) {
     s.bodies.push_back(std::move(rec));
     s.rebuild_links();
     s.contacts.list.reserve(s.x.size());
+    s.min_radius = s.bodies.size() == 1 ? body.radius : std::min(s.min_radius, body.radius);
     return {index, s.bodies.back().generation};
 }
 
@@ -303,11 +348,23 @@ ColliderId World::add_collider(const ColliderSettings& collider) {
     if (const char* why = collision::validate_shape(collider.shape)) fail(why);
     if (!(collider.friction >= 0) || !std::isfinite(collider.friction)) fail("collider friction must be >= 0");
     if (!(collider.restitution >= 0 && collider.restitution <= 1)) fail("collider restitution must be in [0, 1]");
+    const bool plane = std::holds_alternative<Plane>(collider.shape);
+    if (plane && collider.motion != Motion::fixed) fail("a plane collider cannot move");
+    if (collider.motion == Motion::dynamic && (!(collider.mass > 0) || !std::isfinite(collider.mass)))
+        fail("a dynamic collider needs a mass > 0");
+    if (!is_finite(collider.velocity) || !is_finite(collider.angular_velocity)) fail("collider velocities must be finite");
+    if (!(collider.spawn_time >= 0) || !std::isfinite(collider.spawn_time)) fail("collider spawn_time must be >= 0");
     State& s = *s_;
     s.collider_settings.push_back(collider);
-    s.colliders.push_back(collision::make_collider(collider));
+    if (collider.motion == Motion::fixed) {
+        s.collider_slot.push_back({false, std::uint32_t(s.fixed.size())});
+        s.fixed.push_back(collision::make_collider(collider));
+    } else {
+        s.collider_slot.push_back({true, std::uint32_t(s.rigids.size())});
+        s.rigids.push_back(collision::make_rigid(collider));
+    }
     s.collider_generation.push_back(1);
-    return {std::uint32_t(s.colliders.size() - 1), 1};
+    return {std::uint32_t(s.collider_settings.size() - 1), 1};
 }
 
 void World::step(float dt) {
@@ -317,7 +374,7 @@ void World::step(float dt) {
     const float h = dt / float(s.settings.substeps);
     for (std::size_t b = 0; b < s.bodies.size(); ++b)
         s.body_damping_factor[b] = std::exp(-s.bodies[b].settings.damping * h);
-    for (int i = 0; i < s.settings.substeps; ++i) s.substep(h);
+    for (int i = 0; i < s.settings.substeps; ++i) s.substep(h, s.time + double(h) * i);
     s.time += double(dt);
 }
 
@@ -333,7 +390,7 @@ void World::set_iterations(int iterations) {
 const WorldSettings& World::settings() const { return s_->settings; }
 double World::time() const { return s_->time; }
 std::size_t World::body_count() const { return s_->bodies.size(); }
-std::size_t World::collider_count() const { return s_->colliders.size(); }
+std::size_t World::collider_count() const { return s_->collider_settings.size(); }
 std::size_t World::particle_count() const { return s_->x.size(); }
 std::size_t World::link_count() const { return s_->links.size(); }
 
@@ -342,15 +399,62 @@ BodyId World::body_at(std::size_t i) const {
     return {std::uint32_t(i), s_->bodies[i].generation};
 }
 ColliderId World::collider_at(std::size_t i) const {
-    if (i >= s_->colliders.size()) fail("collider index out of range");
+    if (i >= s_->collider_settings.size()) fail("collider index out of range");
     return {std::uint32_t(i), s_->collider_generation[i]};
 }
 const BodySettings& World::body_settings(BodyId id) const { return s_->body(id).settings; }
-const ColliderSettings& World::collider_settings(ColliderId id) const {
-    if (id.is_null() || id.index >= s_->colliders.size() || s_->collider_generation[id.index] != id.generation)
-        fail("invalid collider id");
-    return s_->collider_settings[id.index];
+const ColliderSettings& World::collider_settings(ColliderId id) const { return s_->collider_settings[s_->collider(id)]; }
+
+ColliderState World::collider_state(ColliderId id) const {
+    const State::ColliderSlot slot = s_->collider_slot[s_->collider(id)];
+    ColliderState st;
+    if (!slot.rigid) {
+        const auto& c = s_->fixed[slot.index];
+        st.position = c.type == collision::ShapeType::capsule ? c.a + c.ab * 0.5f : c.center;
+        st.rotation = c.rotation;
+        return st;
+    }
+    const auto& b = s_->rigids[slot.index];
+    st.position = b.position();
+    st.rotation = b.q;
+    st.velocity = b.active ? b.v : Vec3{};
+    st.angular_velocity = b.active ? b.w : Vec3{};
+    st.active = b.active;
+    return st;
 }
+
+Vec3 World::collider_linear_momentum(ColliderId id) const {
+    const State::ColliderSlot slot = s_->collider_slot[s_->collider(id)];
+    if (!slot.rigid) return {};
+    const auto& b = s_->rigids[slot.index];
+    if (!b.active || b.inv_mass == 0) return {};
+    return b.v / b.inv_mass;
+}
+
+Vec3 World::collider_angular_momentum(ColliderId id, Vec3 about) const {
+    const State::ColliderSlot slot = s_->collider_slot[s_->collider(id)];
+    if (!slot.rigid) return {};
+    const auto& b = s_->rigids[slot.index];
+    if (!b.active || b.inv_mass == 0) return {};
+    // L = r x m v + I w, with I = R diag(1 / inv_inertia) R^T.
+    Mat3 r = to_matrix(b.q);
+    Vec3 local = rotate(conjugate(b.q), b.w);
+    Vec3 il{local.x / b.inv_inertia.x, local.y / b.inv_inertia.y, local.z / b.inv_inertia.z};
+    return cross(b.position() - about, b.v / b.inv_mass) + r * il;
+}
+
+Vec3 World::angular_momentum(BodyId id, Vec3 about) const {
+    const auto& b = s_->body(id);
+    double lx = 0, ly = 0, lz = 0;
+    for (std::uint32_t i = b.first; i < b.first + b.count; ++i) {
+        const double m = s_->mass[i];
+        const double rx = s_->x[i].x - about.x, ry = s_->x[i].y - about.y, rz = s_->x[i].z - about.z;
+        const Vec3 u = s_->v[i];
+        lx += m * (ry * u.z - rz * u.y), ly += m * (rz * u.x - rx * u.z), lz += m * (rx * u.y - ry * u.x);
+    }
+    return {float(lx), float(ly), float(lz)};
+}
+
 std::size_t World::particle_count(BodyId id) const { return s_->body(id).count; }
 
 std::vector<Vec3> World::positions(BodyId id) const {
@@ -413,10 +517,23 @@ double World::kinetic_energy() const {
     double e = 0;
     for (std::size_t i = 0; i < s_->x.size(); ++i)
         if (s_->x[i].w > 0) e += 0.5 * double(s_->mass[i]) * double(length2(s_->v[i]));
+    for (const auto& b : s_->rigids) {
+        if (!b.active || b.inv_mass == 0) continue;
+        Vec3 local = rotate(conjugate(b.q), b.w);
+        e += 0.5 * double(length2(b.v)) / double(b.inv_mass);
+        e += 0.5 * double(local.x * local.x / b.inv_inertia.x + local.y * local.y / b.inv_inertia.y +
+                          local.z * local.z / b.inv_inertia.z);
+    }
     return e;
 }
 float World::max_penetration() const {
-    return collision::max_penetration(s_->x.data(), s_->radius.data(), s_->colliders, 0, s_->x.size());
+    float worst = collision::max_penetration(s_->x.data(), s_->radius.data(), s_->fixed, 0, s_->x.size());
+    std::vector<collision::ColliderRt> moving;
+    for (const auto& b : s_->rigids)
+        if (b.active) moving.push_back(b.shape);
+    if (!moving.empty())
+        worst = std::max(worst, collision::max_penetration(s_->x.data(), s_->radius.data(), moving, 0, s_->x.size()));
+    return worst;
 }
 std::optional<NonFinite> World::find_non_finite() const {
     for (std::size_t i = 0; i < s_->x.size(); ++i)

@@ -552,6 +552,11 @@ Mesh make_torus(float major, float minor, int major_segments, int minor_segments
 }
 
 void write_obj(std::ostream& out, const Mesh& mesh, std::string_view object_name) {
+    ObjIndices first;
+    write_obj(out, mesh, object_name, first);
+}
+
+void write_obj(std::ostream& out, const Mesh& mesh, std::string_view object_name, ObjIndices& next) {
     const bool has_normals = mesh.normals.size() == mesh.positions.size() && !mesh.normals.empty();
     const bool has_uvs = mesh.uvs.size() == 2 * mesh.positions.size() && !mesh.uvs.empty();
     const auto old_precision = out.precision(9);  // max_digits10 of float: exact round trip
@@ -563,11 +568,10 @@ void write_obj(std::ostream& out, const Mesh& mesh, std::string_view object_name
     if (has_normals)
         for (const Vec3& n : mesh.normals) out << "vn " << n.x << ' ' << n.y << ' ' << n.z << '\n';
     auto corner = [&](uint32_t i) {
-        const uint32_t k = i + 1;
-        out << k;
-        if (has_uvs && has_normals) out << '/' << k << '/' << k;
-        else if (has_uvs) out << '/' << k;
-        else if (has_normals) out << "//" << k;
+        out << next.v + i;
+        if (has_uvs && has_normals) out << '/' << next.vt + i << '/' << next.vn + i;
+        else if (has_uvs) out << '/' << next.vt + i;
+        else if (has_normals) out << "//" << next.vn + i;
     };
     for (std::size_t t = 0; t + 2 < mesh.indices.size(); t += 3) {
         out << "f ";
@@ -579,6 +583,9 @@ void write_obj(std::ostream& out, const Mesh& mesh, std::string_view object_name
         out << '\n';
     }
     out.precision(old_precision);
+    next.v += mesh.positions.size();
+    if (has_uvs) next.vt += mesh.positions.size();
+    if (has_normals) next.vn += mesh.positions.size();
 }
 
 namespace {

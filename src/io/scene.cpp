@@ -212,12 +212,54 @@ bool inside(Vec3 p, Vec3 lo, Vec3 hi) {
     return p.x >= lo.x && p.y >= lo.y && p.z >= lo.z && p.x <= hi.x && p.y <= hi.y && p.z <= hi.z;
 }
 
-void read_body(Reader& r, const json& v, const std::string& ptr, std::size_t index, BodySettings& b) {
+// A mesh named by a scene, relative to the scene file's folder; load errors name the path
+// as written and the loader's own message.
+std::optional<Mesh> read_mesh(Reader& r, const json& x, const std::string& ptr, const std::filesystem::path& base_dir,
+                              std::filesystem::path& resolved) {
+    if (!x.is_string() || x.get<std::string>().empty()) {
+        r.error(ptr, "expected the path of a mesh file (.obj, .gltf or .glb), found " + describe(x));
+        return std::nullopt;
+    }
+    const std::string written = x.get<std::string>();
+    resolved = base_dir / std::filesystem::path(written);
+    try {
+        return load_mesh(resolved);
+    } catch (const MeshError& e) {
+        r.error(ptr, "cannot load '" + written + "': " + e.what());
+        return std::nullopt;
+    }
+}
+
+void read_skin(Reader& r, const json& x, const std::string& p, const std::filesystem::path& base_dir,
+               std::optional<SkinDesc>& skin) {
+    if (!r.object(x, p, {{"mesh", "max_influences", "method", "rotation_iterations"}})) return;
+    const std::size_t errors_before = r.error_count();
+    SkinDesc d;
+    r.required(x, p, "mesh", "the path of a mesh file (.obj, .gltf or .glb)", [&](const json& m, const std::string& q) {
+        if (auto mesh = read_mesh(r, m, q, base_dir, d.mesh_file)) d.mesh = std::move(*mesh);
+    });
+    r.optional(x, p, "max_influences", [&](const json& m, const std::string& q) {
+        if (auto n = r.integer(m, q, "an integer in 1..8", [](auto k) { return k >= 1 && k <= 8; }))
+            d.settings.max_influences = int(*n);
+    });
+    r.optional(x, p, "method", [&](const json& m, const std::string& q) {
+        if (m == "linear") d.settings.method = SkinSettings::Method::linear;
+        else if (m == "dual_quaternion") d.settings.method = SkinSettings::Method::dual_quaternion;
+        else r.error(q, "expected \"linear\" or \"dual_quaternion\", found " + describe(m));
+    });
+    r.optional(x, p, "rotation_iterations", [&](const json& m, const std::string& q) {
+        if (auto n = r.integer(m, q, "an integer in 0..100", [](auto k) { return k >= 0 && k <= 100; }))
+            d.settings.rotation_iterations = int(*n);
+    });
+    if (r.error_count() == errors_before) skin = std::move(d);
+}
+
+void read_body(Reader& r, const json& v, const std::string& ptr, std::size_t index, const std::filesystem::path& base_dir,
+               BodySettings& b, std::optional<SkinDesc>& skin, std::optional<MeshCageDesc>& mesh_cage) {
     if (!r.object(v, ptr,
-                  {{"name", "lattice", "particles", "mass", "radius", "velocity", "friction", "restitution", "damping",
-                    "pin", "fixed", "links"},
-                   {{"mesh_cage", "issue 5, render meshes"}, {"tets", "issue 4, tetrahedral bodies"},
-                    {"skin", "issue 5, skinning"}}}))
+                  {{"name", "lattice", "particles", "mesh_cage", "mass", "radius", "velocity", "friction", "restitution",
+                    "damping", "pin", "fixed", "links", "skin"},
+                   {{"tets", "issue 4, tetrahedral bodies"}}}))
         return;
     const std::size_t errors_before = r.error_count();
     b.name = "body" + std::to_string(index);
@@ -231,8 +273,10 @@ void read_body(Reader& r, const json& v, const std::string& ptr, std::size_t ind
     if (sources == 0) r.error(ptr, "expected exactly one shape source (\"lattice\", \"particles\" or \"mesh_cage\"), found none");
     if (sources > 1) r.error(ptr, "expected exactly one shape source (\"lattice\", \"particles\" or \"mesh_cage\"), found " + std::to_string(sources));
 
-    bool is_lattice = false;
+    bool is_lattice = false, is_mesh_cage = false;
     float spacing = 0;
+    Mesh cage_mesh;
+    std::filesystem::path cage_file;
     Vec3 lo, hi;
     bool shape_ok = false;
     if (sources == 1 && v.contains("lattice")) {
@@ -299,12 +343,29 @@ void read_body(Reader& r, const json& v, const std::string& ptr, std::size_t ind
             if (pj.contains("masses") && v.contains("mass"))
                 r.error(Reader::child(ptr, "mass"), "expected either \"mass\" or \"particles/masses\", found both");
         }
+    } else if (sources == 1 && v.contains("mesh_cage")) {
+        const std::string p = Reader::child(ptr, "mesh_cage");
+        const json& mc = v["mesh_cage"];
+        if (r.object(mc, p, {{"mesh", "spacing"}})) {
+            std::optional<Mesh> mesh;
+            std::optional<double> sp;
+            r.required(mc, p, "mesh", "the path of a closed mesh file (.obj, .gltf or .glb)",
+                       [&](const json& x, const std::string& q) { mesh = read_mesh(r, x, q, base_dir, cage_file); });
+            r.required(mc, p, "spacing", "a spacing in metres > 0", [&](const json& x, const std::string& q) {
+                sp = r.number(x, q, "a spacing in metres > 0", positive);
+            });
+            if (mesh && sp) {
+                is_mesh_cage = true, shape_ok = true;
+                spacing = float(*sp);
+                cage_mesh = std::move(*mesh);
+            }
+        }
     }
 
     r.optional(v, ptr, "mass", [&](const json& x, const std::string& p) {
         set_float(r, x, p, b.mass, "a total mass in kg > 0", positive);
     });
-    b.radius = is_lattice ? spacing / 2 : 0.01f;
+    b.radius = is_lattice || is_mesh_cage ? spacing / 2 : 0.01f;
     r.optional(v, ptr, "radius", [&](const json& x, const std::string& p) {
         set_float(r, x, p, b.radius, "a contact radius in metres >= 0", non_negative);
     });
@@ -321,16 +382,30 @@ void read_body(Reader& r, const json& v, const std::string& ptr, std::size_t ind
         set_float(r, x, p, b.damping, "a damping rate in 1/s >= 0", non_negative);
     });
 
-    if (shape_ok && is_lattice) {
+    if (shape_ok && (is_lattice || is_mesh_cage)) {
         int hood = 0;
         if (v.contains("links") && v["links"].is_object() && v["links"].contains("neighbourhood")) {
             auto n = r.integer(v["links"]["neighbourhood"], Reader::child(Reader::child(ptr, "links"), "neighbourhood"),
                                "6, 18 or 26", [](auto m) { return m == 6 || m == 18 || m == 26; });
             hood = n ? int(*n) : 0;
         }
-        Cage c = cage::lattice(lo, hi, spacing, hood);
-        c.masses = std::move(b.cage.masses);
-        b.cage = std::move(c);
+        if (is_lattice) {
+            Cage c = cage::lattice(lo, hi, spacing, hood);
+            c.masses = std::move(b.cage.masses);
+            b.cage = std::move(c);
+        } else {
+            try {
+                cage::MeshCage made = cage::from_mesh(cage_mesh, spacing, hood);
+                b.cage = std::move(made.cage);
+                mesh_cage = MeshCageDesc{cage_file, spacing, made.report};
+            } catch (const std::invalid_argument& e) {
+                std::string what = e.what();
+                if (auto colon = what.find(": "); colon != std::string::npos) what = what.substr(colon + 2);  // "cage::from_mesh: "
+                r.error(Reader::child(Reader::child(ptr, "mesh_cage"), "spacing"),
+                        "expected a spacing that fits the mesh, found " + v["mesh_cage"]["spacing"].dump() + ": " + what);
+                shape_ok = false;
+            }
+        }
     }
     const std::size_t n = b.cage.positions.size();
 
@@ -338,7 +413,7 @@ void read_body(Reader& r, const json& v, const std::string& ptr, std::size_t ind
         if (!r.object(x, p, {{"neighbourhood", "pairs", "compliance"},
                              {{"plastic", "issue 4, plasticity"}, {"break", "issue 4, breaking"}}}))
             return;
-        if (x.contains("neighbourhood") && !is_lattice && shape_ok)
+        if (x.contains("neighbourhood") && !is_lattice && !is_mesh_cage && shape_ok)
             r.error(Reader::child(p, "neighbourhood"), "expected \"pairs\": a neighbourhood needs a lattice or mesh_cage shape");
         if (x.contains("neighbourhood") && x.contains("pairs"))
             r.error(Reader::child(p, "pairs"), "expected either \"neighbourhood\" or \"pairs\", found both");
@@ -391,14 +466,42 @@ void read_body(Reader& r, const json& v, const std::string& ptr, std::size_t ind
         }
     });
     b.fixed.assign(fixed.begin(), fixed.end());
-    if (r.error_count() != errors_before) b.cage = {};
+    r.optional(v, ptr, "skin", [&](const json& x, const std::string& p) { read_skin(r, x, p, base_dir, skin); });
+    if (r.error_count() != errors_before) b.cage = {}, skin.reset(), mesh_cage.reset();
+}
+
+// "mass" makes a collider dynamic; "kinematic": { "velocity", "angular_velocity" } moves it at
+// set velocities; either may wait for "spawn_time".
+void read_motion(Reader& r, const json& v, const std::string& ptr, ColliderSettings& c) {
+    const bool has_mass = v.contains("mass"), kinematic = v.contains("kinematic");
+    if (has_mass && kinematic)
+        r.error(Reader::child(ptr, "kinematic"), "expected either \"mass\" (dynamic) or \"kinematic\", found both");
+    r.optional(v, ptr, "mass", [&](const json& x, const std::string& p) {
+        set_float(r, x, p, c.mass, "a mass in kg > 0", positive);
+        c.motion = Motion::dynamic;
+    });
+    for (const char* key : {"velocity", "angular_velocity"})
+        r.optional(v, ptr, key, [&](const json& x, const std::string& p) {
+            if (!has_mass) return r.error(p, "expected \"mass\" beside it (a static collider does not move; a kinematic one takes its velocity in \"kinematic\")");
+            if (auto u = r.vec3(x, p)) (std::string(key) == "velocity" ? c.velocity : c.angular_velocity) = *u;
+        });
+    r.optional(v, ptr, "kinematic", [&](const json& k, const std::string& p) {
+        if (!r.object(k, p, {{"velocity", "angular_velocity"}})) return;
+        c.motion = Motion::kinematic;
+        r.optional(k, p, "velocity", [&](const json& x, const std::string& q) {
+            if (auto u = r.vec3(x, q)) c.velocity = *u;
+        });
+        r.optional(k, p, "angular_velocity", [&](const json& x, const std::string& q) {
+            if (auto u = r.vec3(x, q)) c.angular_velocity = *u;
+        });
+    });
+    r.optional(v, ptr, "spawn_time", [&](const json& x, const std::string& p) {
+        if (!has_mass && !kinematic) return r.error(p, "expected \"mass\" or \"kinematic\" beside it: only moving colliders spawn");
+        set_float(r, x, p, c.spawn_time, "a time in seconds >= 0", non_negative);
+    });
 }
 
 void read_collider(Reader& r, const json& v, const std::string& ptr, SceneCollider& c) {
-    static const std::initializer_list<std::pair<const char*, const char*>> later = {
-        {"mass", "issue 3, dynamic rigid bodies"},        {"velocity", "issue 3, dynamic rigid bodies"},
-        {"angular_velocity", "issue 3, dynamic rigid bodies"}, {"spawn_time", "issue 3, dynamic rigid bodies"},
-        {"kinematic", "issue 3, kinematic colliders"}};
     if (!v.is_object()) return r.error(ptr, "expected an object, found " + describe(v));
     auto t = v.find("type");
     if (t == v.end()) return r.error(Reader::child(ptr, "type"), "missing key; expected \"plane\", \"sphere\", \"box\", \"capsule\" or \"mesh\"");
@@ -423,7 +526,7 @@ void read_collider(Reader& r, const json& v, const std::string& ptr, SceneCollid
         });
     };
     if (c.type == "plane") {
-        if (!r.object(v, ptr, {{"type", "normal", "offset", "friction", "restitution"}, later})) return;
+        if (!r.object(v, ptr, {{"type", "normal", "offset", "friction", "restitution"}})) return;
         Plane pl;
         r.optional(v, ptr, "normal", [&](const json& x, const std::string& p) {
             auto u = r.vec3(x, p);
@@ -435,13 +538,13 @@ void read_collider(Reader& r, const json& v, const std::string& ptr, SceneCollid
         });
         c.settings.shape = pl;
     } else if (c.type == "sphere") {
-        if (!r.object(v, ptr, {{"type", "center", "radius", "friction", "restitution"}, later})) return;
+        if (!r.object(v, ptr, {{"type", "center", "radius", "friction", "restitution", "mass", "velocity", "angular_velocity", "spawn_time", "kinematic"}})) return;
         Sphere s;
         vec("center", s.center);
         radius(s.radius);
         c.settings.shape = s;
     } else if (c.type == "box") {
-        if (!r.object(v, ptr, {{"type", "center", "half_extents", "rotation", "friction", "restitution"}, later})) return;
+        if (!r.object(v, ptr, {{"type", "center", "half_extents", "rotation", "friction", "restitution", "mass", "velocity", "angular_velocity", "spawn_time", "kinematic"}})) return;
         Box b;
         vec("center", b.center);
         r.required(v, ptr, "half_extents", "an array of 3 numbers > 0", [&](const json& x, const std::string& p) {
@@ -464,7 +567,7 @@ void read_collider(Reader& r, const json& v, const std::string& ptr, SceneCollid
         });
         c.settings.shape = b;
     } else if (c.type == "capsule") {
-        if (!r.object(v, ptr, {{"type", "a", "b", "radius", "friction", "restitution"}, later})) return;
+        if (!r.object(v, ptr, {{"type", "a", "b", "radius", "friction", "restitution", "mass", "velocity", "angular_velocity", "spawn_time", "kinematic"}})) return;
         Capsule cp;
         vec("a", cp.a);
         vec("b", cp.b);
@@ -476,6 +579,7 @@ void read_collider(Reader& r, const json& v, const std::string& ptr, SceneCollid
         return r.error(Reader::child(ptr, "type"), "expected \"plane\", \"sphere\", \"box\", \"capsule\" or \"mesh\", found " + describe(*t));
     }
     common(v);
+    if (c.type != "plane") read_motion(r, v, ptr, c.settings);
 }
 
 std::string syntax_error(const std::string& file, const std::string_view text, const json::exception& e) {
@@ -524,7 +628,11 @@ SceneResult parse_scene(std::string_view text, const std::string& file, const st
         std::map<std::string, std::size_t> names;
         for (std::size_t i = 0; i < x.size(); ++i) {
             BodySettings b;
-            read_body(r, x[i], Reader::child(p, i), i, b);
+            std::optional<SkinDesc> skin;
+            std::optional<MeshCageDesc> mesh_cage;
+            read_body(r, x[i], Reader::child(p, i), i, base_dir, b, skin, mesh_cage);
+            scene.skins.push_back(std::move(skin));
+            scene.mesh_cages.push_back(std::move(mesh_cage));
             total += std::int64_t(b.cage.positions.size());
             auto [it, fresh] = names.emplace(b.name, i);
             if (!fresh) r.error(Reader::child(Reader::child(p, i), "name"), "expected a unique name, found \"" + b.name + "\" again (first at /bodies/" + std::to_string(it->second) + ")");

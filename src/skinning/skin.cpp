@@ -167,6 +167,15 @@ Skin::Skin(const Mesh& rest_mesh, std::span<const Vec3> rest_particles,
     deformed_.indices = rest_mesh.indices;
 }
 
+Skin::Skin(const Mesh& rest_mesh, const World& world, BodyId body, SkinSettings settings, TaskExecutor* exec)
+    : Skin(rest_mesh, world.body_settings(body).cage.positions, world.body_settings(body).cage.links, settings,
+           exec) {}
+
+void Skin::update(const World& world, BodyId body, TaskExecutor* exec) {
+    const std::vector<Vec3> particles = world.positions(body);
+    update(std::span<const Vec3>(particles), exec);
+}
+
 void Skin::reset_rotations() {
     std::fill(rotations_.begin(), rotations_.end(), Quat{});
     cold_ = true;

@@ -1,21 +1,25 @@
-// Drops a small lattice on the ground through the installed package.
+// The README's API tour, built against the installed package: a 100 kg soft cube on the
+// ground hit by a 10 kg ball.
 #include <cmath>
 #include <cstdio>
+#include <vector>
 
 #include <pbdeform/cage.h>
 #include <pbdeform/world.h>
 
 int main() {
-    pbdeform::World world({.substeps = 10});
-    pbdeform::BodySettings cube;
-    cube.name = "cube";
-    cube.cage = pbdeform::cage::lattice({-0.2f, 0.5f, -0.2f}, {0.2f, 0.9f, 0.2f}, 0.1f, 26);
-    cube.radius = 0.05f;
-    cube.link_compliance = 1e-6f;
-    auto id = world.add_body(cube);
-    world.add_collider({pbdeform::Plane{{0, 1, 0}, 0}});
-    for (int i = 0; i < 120; ++i) world.step(1.0f / 60);
-    auto box = world.aabb(id);
-    std::printf("cube rests with its bottom at %.4f m\n", box.min.y);
-    return (std::isfinite(box.min.y) && box.min.y > 0.04f && box.min.y < 0.06f) ? 0 : 1;
+    pbdeform::World world({.substeps = 10, .gravity = {0, -9.81f, 0}});
+    pbdeform::BodySettings cube{.name = "cube", .cage = pbdeform::cage::lattice({-0.35f, 0.05f, -0.35f}, {0.35f, 0.75f, 0.35f}, 0.1f, 26),
+                                .mass = 100, .radius = 0.05f, .link_compliance = 5e-5f};
+    auto body = world.add_body(cube);
+    world.add_collider({.shape = pbdeform::Plane{{0, 1, 0}, 0}});
+    auto ball = world.add_collider({.shape = pbdeform::Sphere{{-0.85f, 0.4f, 0}, 0.3f}, .motion = pbdeform::Motion::dynamic,
+                                    .mass = 10, .velocity = {10, 0, 0}, .spawn_time = 0.5f});
+    for (int frame = 0; frame < 120; ++frame) world.step(1.0f / 60);
+    std::vector<pbdeform::Vec3> particles = world.positions(body);
+    const auto c = world.center_of_mass(body);
+    const auto b = world.collider_state(ball);
+    std::printf("%zu particles; cube centre x %.3f m, ball velocity x %.2f m/s\n", particles.size(), c.x, b.velocity.x);
+    // The hit pushed the cube forward and threw the ball back.
+    return (std::isfinite(c.x) && c.x > 0.05f && b.velocity.x < 0) ? 0 : 1;
 }

@@ -1,0 +1,102 @@
+#include "camera.h"
+
+#include <algorithm>
+#include <cmath>
+#include <variant>
+
+namespace pbdeform::render {
+
+Mat4 operator*(const Mat4& a, const Mat4& b) {
+    Mat4 r;
+    for (int c = 0; c < 4; ++c)
+        for (int row = 0; row < 4; ++row) {
+            float s = 0;
+            for (int k = 0; k < 4; ++k) s += a.m[k * 4 + row] * b.m[c * 4 + k];
+            r.m[c * 4 + row] = s;
+        }
+    return r;
+}
+
+Vec3 Camera::forward() const {
+    const float cp = std::cos(pitch);
+    return normalize(Vec3{-std::sin(yaw) * cp, -std::sin(pitch), -std::cos(yaw) * cp});
+}
+Vec3 Camera::right() const { return normalize(cross(forward(), {0, 1, 0})); }
+Vec3 Camera::up() const { return cross(right(), forward()); }
+Vec3 Camera::eye() const { return target - forward() * distance; }
+
+Mat4 Camera::view() const {
+    const Vec3 f = forward(), r = right(), u = up(), e = eye();
+    Mat4 v;
+    v.m[0] = r.x, v.m[4] = r.y, v.m[8] = r.z, v.m[12] = -dot(r, e);
+    v.m[1] = u.x, v.m[5] = u.y, v.m[9] = u.z, v.m[13] = -dot(u, e);
+    v.m[2] = -f.x, v.m[6] = -f.y, v.m[10] = -f.z, v.m[14] = dot(f, e);
+    return v;
+}
+
+Mat4 Camera::projection(float aspect) const {
+    const float n = std::max(1e-4f, distance * 0.01f), f = distance * 100.0f;
+    const float t = 1.0f / std::tan(0.5f * fov_y);
+    Mat4 p;
+    p.m[0] = t / aspect;
+    p.m[5] = t;
+    p.m[10] = (f + n) / (n - f);
+    p.m[11] = -1;
+    p.m[14] = 2 * f * n / (n - f);
+    p.m[15] = 0;
+    return p;
+}
+
+void Camera::orbit(float dyaw, float dpitch) {
+    yaw += dyaw;
+    pitch = std::clamp(pitch + dpitch, -1.55f, 1.55f);
+}
+
+void Camera::pan(float dx, float dy) { target += (right() * dx + up() * dy) * distance; }
+
+void Camera::zoom(float factor) { distance = std::clamp(distance * factor, 1e-3f, 1e5f); }
+
+Ray Camera::ray(float px, float py, int width, int height) const {
+    const float aspect = float(width) / float(std::max(height, 1));
+    const float x = 2.0f * px / float(std::max(width, 1)) - 1.0f;
+    const float y = 1.0f - 2.0f * py / float(std::max(height, 1));
+    const float t = std::tan(0.5f * fov_y);
+    return {eye(), normalize(forward() + right() * (x * t * aspect) + up() * (y * t))};
+}
+
+void Camera::frame(const Aabb& box, float aspect) {
+    target = (box.min + box.max) * 0.5f;
+    const float radius = std::max(0.05f, 0.5f * length(box.max - box.min));
+    // The narrower of the two view angles must hold the bounding sphere.
+    const float half = std::min(0.5f * fov_y, std::atan(std::tan(0.5f * fov_y) * aspect));
+    distance = 1.1f * radius / std::sin(half);
+}
+
+Aabb scene_bounds(const World& world) {
+    Aabb box{{1e30f, 1e30f, 1e30f}, {-1e30f, -1e30f, -1e30f}};
+    auto add = [&box](Vec3 lo, Vec3 hi) {
+        box.min = vmin(box.min, lo);
+        box.max = vmax(box.max, hi);
+    };
+    for (std::size_t i = 0; i < world.body_count(); ++i) {
+        Aabb b = world.aabb(world.body_at(i));
+        add(b.min, b.max);
+    }
+    for (std::size_t i = 0; i < world.collider_count(); ++i) {
+        const Shape& s = world.collider_settings(world.collider_at(i)).shape;
+        if (auto* sp = std::get_if<Sphere>(&s)) {
+            Vec3 r{sp->radius, sp->radius, sp->radius};
+            add(sp->center - r, sp->center + r);
+        } else if (auto* bx = std::get_if<Box>(&s)) {
+            float r = length(bx->half_extents);  // any rotation fits in this
+            add(bx->center - Vec3{r, r, r}, bx->center + Vec3{r, r, r});
+        } else if (auto* cp = std::get_if<Capsule>(&s)) {
+            Vec3 r{cp->radius, cp->radius, cp->radius};
+            add(vmin(cp->a, cp->b) - r, vmax(cp->a, cp->b) + r);
+        }
+    }
+    if (box.min.x > box.max.x) return {{-1, 0, -1}, {1, 1, 1}};
+    return box;
+}
+
+}  // namespace pbdeform::render

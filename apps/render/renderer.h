@@ -1,0 +1,91 @@
+// The OpenGL 3.3 core renderer shared by pbdeform-viewer and `pbdeform render`.
+// Immediate mode, like the DebugDraw interface of DESIGN.md: callers queue triangles,
+// lines and particle spheres (or a whole World with add_world), render() draws the queue
+// into the bound framebuffer and clears it. Needs a current GL 3.3+ core context.
+#pragma once
+
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include "camera.h"
+#include "image.h"
+#include "pbdeform/skin.h"
+#include "pbdeform/world.h"
+
+namespace pbdeform::render {
+
+using image::Rgba;
+
+struct DrawOptions {
+    bool skins = true;       // a body's skinned render mesh where it has one
+    bool particles = true;   // particle spheres of bodies drawn without a skin
+    bool links = true;       // links of bodies drawn without a skin
+    bool links_over_skin = false;  // links also where a skin is drawn
+    bool strain_colours = true;    // links red stretched, blue compressed, grey at rest
+    float strain_full = 0.05f;     // |strain| drawn in the full colour
+    float particle_scale = 0.4f;   // sphere radius / contact radius
+    bool colliders = true;
+    bool grid = true;              // on plane colliders, or at the bodies' feet when none
+    Rgba background{236, 238, 242, 255};
+};
+
+// Red for stretched, blue for compressed, grey at rest, saturating at |strain| = full.
+Rgba strain_colour(float strain, float full);
+// A distinct colour per body index.
+Rgba body_colour(std::size_t index);
+
+class Renderer {
+public:
+    Renderer();  // compiles the shaders; throws std::runtime_error on a GL error
+    ~Renderer();
+    Renderer(const Renderer&) = delete;
+    Renderer& operator=(const Renderer&) = delete;
+
+    // Queued geometry, drawn and cleared by render().
+    void triangle(Vec3 a, Vec3 b, Vec3 c, Vec3 na, Vec3 nb, Vec3 nc, Rgba colour);
+    void mesh(std::span<const Vec3> positions, std::span<const Vec3> normals,
+              std::span<const std::uint32_t> indices, Rgba colour);
+    void line(Vec3 a, Vec3 b, Rgba colour);
+    void point(Vec3 p, float radius, Rgba colour);  // shaded sphere impostor
+    void sphere(Vec3 centre, float radius, Rgba colour);
+    void box(Vec3 centre, Vec3 half_extents, Quat rotation, Rgba colour);
+    void capsule(Vec3 a, Vec3 b, float radius, Rgba colour);
+    // A grid of about `lines` lines each way on the plane, around `around`, extent half-width.
+    void plane_grid(const Plane& plane, Vec3 around, float extent, Rgba fill, Rgba lines);
+
+    // skins[i] (may be shorter than the body count, entries may be null): body i's skin,
+    // already updated to the world's current positions.
+    void add_world(const World& world, std::span<const Skin* const> skins, const DrawOptions& options);
+
+    // Draws the queue into the bound framebuffer, viewport (0, 0, width, height).
+    void render(const Camera& camera, int width, int height, Rgba background);
+
+    std::size_t queued_triangles() const { return tris_.size() / 3; }
+
+private:
+    struct MeshVertex {
+        float p[3];
+        float n[3];
+        std::uint8_t c[4];
+    };
+    struct LineVertex {
+        float p[3];
+        std::uint8_t c[4];
+    };
+    struct PointVertex {
+        float p[3];
+        float r;
+        std::uint8_t c[4];
+    };
+    std::vector<MeshVertex> tris_;
+    std::vector<LineVertex> lines_;
+    std::vector<PointVertex> points_;
+    unsigned mesh_prog_ = 0, line_prog_ = 0, point_prog_ = 0;
+    unsigned vao_[3] = {0, 0, 0}, vbo_[3] = {0, 0, 0};
+};
+
+// The pixels of the bound read framebuffer as an image (rows top to bottom).
+image::Image read_pixels(int width, int height);
+
+}  // namespace pbdeform::render

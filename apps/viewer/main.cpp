@@ -1,0 +1,388 @@
+// pbdeform-viewer: a scene, live. Left-drag on a body grabs its nearest particle and
+// drags it; left-drag elsewhere orbits, right- or middle-drag pans, the wheel zooms;
+// space shoots a ball from the camera toward the cursor. The panel plays, pauses, steps,
+// resets, slows time, toggles what is drawn, sets substeps and picks another scene.
+// GL comes from gl.h (core profile prototypes), not the legacy header GLFW would include.
+#define GLFW_INCLUDE_NONE
+#include <GLFW/glfw3.h>
+#include <imgui.h>
+#include <backends/imgui_impl_glfw.h>
+#include <backends/imgui_impl_opengl3.h>
+
+#include <algorithm>
+#include <charconv>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+#include <memory>
+#include <optional>
+#include <set>
+#include <string>
+#include <vector>
+
+#include "gl.h"
+#include "image.h"
+#include "renderer.h"
+#include "scene_view.h"
+
+namespace fs = std::filesystem;
+using namespace pbdeform;
+
+namespace {
+
+const char* kUsage = "usage: pbdeform-viewer SCENE.json [--frames N --screenshot FILE.png] [--width W --height H]\n";
+
+struct Args {
+    std::string scene, screenshot;
+    long frames = -1;  // run this many frames, then exit (with --screenshot: save it first)
+    int width = 1280, height = 720;
+};
+
+template <class T>
+bool parse(const char* s, T& v) {
+    const char* end = s + std::char_traits<char>::length(s);
+    auto r = std::from_chars(s, end, v);
+    return r.ec == std::errc() && r.ptr == end;
+}
+
+std::optional<Args> parse_args(int argc, char** argv) {
+    Args a;
+    for (int i = 1; i < argc; ++i) {
+        const std::string k = argv[i];
+        const bool more = i + 1 < argc;
+        if (k == "--frames" && more && parse(argv[i + 1], a.frames) && a.frames >= 1) {
+            ++i;
+        } else if (k == "--screenshot" && more) {
+            a.screenshot = argv[++i];
+        } else if (k == "--width" && more && parse(argv[i + 1], a.width) && a.width >= 64) {
+            ++i;
+        } else if (k == "--height" && more && parse(argv[i + 1], a.height) && a.height >= 64) {
+            ++i;
+        } else if (k == "-h" || k == "--help") {
+            std::cout << kUsage;
+            std::exit(0);
+        } else if (!k.empty() && k[0] != '-' && a.scene.empty()) {
+            a.scene = k;
+        } else {
+            std::cerr << "pbdeform-viewer: bad argument " << k << '\n' << kUsage;
+            return std::nullopt;
+        }
+    }
+    if (a.scene.empty()) {
+        std::cerr << "pbdeform-viewer: no scene given\n" << kUsage;
+        return std::nullopt;
+    }
+    if (!a.screenshot.empty() && a.frames < 0) {
+        std::cerr << "pbdeform-viewer: --screenshot needs --frames N\n" << kUsage;
+        return std::nullopt;
+    }
+    return a;
+}
+
+// Scene files for the picker: the examples next to the current scene and in the source tree.
+std::vector<fs::path> list_scenes(const fs::path& current) {
+    std::set<fs::path> found;
+    for (const fs::path& dir : {current.parent_path(), fs::path(PBDEFORM_EXAMPLES_DIR)}) {
+        std::error_code ec;
+        for (const auto& e : fs::directory_iterator(dir.empty() ? fs::path(".") : dir, ec))
+            if (e.path().extension() == ".json") found.insert(fs::weakly_canonical(e.path(), ec));
+    }
+    found.insert(fs::weakly_canonical(current));
+    return {found.begin(), found.end()};
+}
+
+struct Grab {
+    BodyId body;
+    std::uint32_t particle = 0;
+    float depth = 0;  // along the pick ray, kept while dragging
+    Vec3 target;
+};
+
+// The particle nearest the ray within a few radii of it, front-most among near ties.
+std::optional<Grab> pick(const World& world, const render::Ray& ray) {
+    std::optional<Grab> best;
+    float best_score = 1e30f;
+    for (std::size_t b = 0; b < world.body_count(); ++b) {
+        const BodyId id = world.body_at(b);
+        const float reach = std::max(3.0f * world.body_settings(id).radius, 0.02f);
+        const std::vector<Vec3> x = world.positions(id);
+        for (std::uint32_t i = 0; i < x.size(); ++i) {
+            const float t = dot(x[i] - ray.origin, ray.dir);
+            if (t <= 0) continue;
+            const float d = length(x[i] - (ray.origin + ray.dir * t));
+            if (d > reach) continue;
+            const float score = t + 4.0f * d;  // prefer the front surface over the exact ray
+            if (score < best_score) best_score = score, best = Grab{id, i, t, x[i]};
+        }
+    }
+    return best;
+}
+
+struct Viewer {
+    Args args;
+    fs::path scene_file;
+    std::unique_ptr<render::SceneView> view;
+    std::string load_error;
+    std::vector<fs::path> scenes;
+    int scene_index = 0;
+    render::Camera camera;
+    render::DrawOptions options;
+    bool playing = true, step_once = false;
+    float speed = 1.0f;  // slow motion: simulated seconds per displayed frame / dt
+    int substeps = 10, iterations = 1;
+    float ball_speed = 12.0f, ball_radius = 0.12f, ball_mass = 3.0f;
+    int balls = 0;
+    std::optional<Grab> grab;
+    bool orbiting = false;
+    double step_ms = 0;
+    bool space_was_down = false;
+
+    bool load(const fs::path& file, float aspect) {
+        try {
+            auto v = std::make_unique<render::SceneView>(file);
+            view = std::move(v);
+            scene_file = file;
+            load_error.clear();
+        } catch (const std::exception& e) {
+            load_error = e.what();
+            return false;
+        }
+        substeps = view->world().settings().substeps;
+        iterations = view->world().settings().iterations;
+        camera.frame(render::scene_bounds(view->world()), aspect);
+        grab.reset();
+        balls = 0;
+        scenes = list_scenes(file);
+        std::error_code ec;
+        const fs::path canon = fs::weakly_canonical(file, ec);
+        for (std::size_t i = 0; i < scenes.size(); ++i)
+            if (scenes[i] == canon) scene_index = int(i);
+        return true;
+    }
+
+    void shoot(const render::Ray& ray) {
+        ColliderSettings ball;
+        ball.shape = Sphere{ray.origin + ray.dir * (2.0f * ball_radius), ball_radius};
+        ball.motion = Motion::dynamic;
+        ball.mass = ball_mass;
+        ball.velocity = ray.dir * ball_speed;
+        ball.friction = 0.5f;
+        ball.restitution = 0.2f;
+        view->world().add_collider(ball);
+        ++balls;
+    }
+
+    void input(GLFWwindow* window, int win_w, int win_h) {
+        ImGuiIO& io = ImGui::GetIO();
+        const float mx = io.MousePos.x, my = io.MousePos.y;
+        const render::Ray ray = camera.ray(mx, my, win_w, win_h);
+        if (!io.WantCaptureMouse) {
+            if (ImGui::IsMouseClicked(ImGuiMouseButton_Left)) {
+                grab = pick(view->world(), ray);
+                orbiting = !grab;
+            }
+            if (io.MouseWheel != 0) camera.zoom(std::pow(0.9f, io.MouseWheel));
+            if (ImGui::IsMouseDown(ImGuiMouseButton_Right) || ImGui::IsMouseDown(ImGuiMouseButton_Middle))
+                camera.pan(-io.MouseDelta.x / float(win_h), io.MouseDelta.y / float(win_h));
+        }
+        if (!ImGui::IsMouseDown(ImGuiMouseButton_Left)) {
+            grab.reset();
+            orbiting = false;
+        }
+        if (orbiting) camera.orbit(-io.MouseDelta.x * 0.01f, io.MouseDelta.y * 0.01f);
+        if (grab) grab->target = ray.origin + ray.dir * grab->depth;
+
+        const bool space = glfwGetKey(window, GLFW_KEY_SPACE) == GLFW_PRESS;
+        if (space && !space_was_down && !io.WantCaptureKeyboard) shoot(ray);
+        space_was_down = space;
+    }
+
+    void advance() {
+        if (!view || !(playing || step_once)) return;
+        step_once = false;
+        World& world = view->world();
+        if (grab) {
+            // The grabbed particle is led toward the cursor, half the way per frame, and its
+            // velocity cleared: a stiff, damped pull the rest of the body follows through
+            // its links (World has no attachment constraint to do this per substep).
+            const Vec3 p = world.position(grab->body, grab->particle);
+            world.set_position(grab->body, grab->particle, p + (grab->target - p) * 0.5f, true);
+        }
+        const auto t0 = std::chrono::steady_clock::now();
+        view->step(view->scene().solver.dt * speed);
+        step_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    }
+
+    void panel(float aspect) {
+        ImGui::SetNextWindowPos({10, 10}, ImGuiCond_FirstUseEver);
+        ImGui::SetNextWindowSize({330, 0}, ImGuiCond_FirstUseEver);
+        ImGui::Begin("pbdeform");
+        if (!scenes.empty()) {
+            std::string current = scenes[std::size_t(scene_index)].filename().string();
+            if (ImGui::BeginCombo("scene", current.c_str())) {
+                for (std::size_t i = 0; i < scenes.size(); ++i) {
+                    const bool selected = int(i) == scene_index;
+                    if (ImGui::Selectable(scenes[i].filename().string().c_str(), selected) && !selected)
+                        load(scenes[i], aspect);
+                }
+                ImGui::EndCombo();
+            }
+        }
+        if (!load_error.empty()) ImGui::TextWrapped("cannot load: %s", load_error.c_str());
+        if (ImGui::Button(playing ? "pause" : "play")) playing = !playing;
+        ImGui::SameLine();
+        if (ImGui::Button("step")) step_once = true, playing = false;
+        ImGui::SameLine();
+        if (ImGui::Button("reset")) {
+            view->reset();
+            view->world().set_substeps(substeps);
+            view->world().set_iterations(iterations);
+            grab.reset();
+            balls = 0;
+        }
+        ImGui::SameLine();
+        if (ImGui::Button("frame")) camera.frame(render::scene_bounds(view->world()), aspect);
+        ImGui::SliderFloat("speed", &speed, 0.05f, 1.0f, "%.2fx");
+        if (ImGui::SliderInt("substeps", &substeps, 1, 100)) view->world().set_substeps(substeps);
+        if (ImGui::SliderInt("iterations", &iterations, 1, 10)) view->world().set_iterations(iterations);
+
+        if (ImGui::CollapsingHeader("draw", ImGuiTreeNodeFlags_DefaultOpen)) {
+            ImGui::Checkbox("skins", &options.skins);
+            ImGui::SameLine();
+            ImGui::Checkbox("particles", &options.particles);
+            ImGui::SameLine();
+            ImGui::Checkbox("links", &options.links);
+            ImGui::Checkbox("links by strain", &options.strain_colours);
+            ImGui::SameLine();
+            ImGui::Checkbox("links over skin", &options.links_over_skin);
+            ImGui::Checkbox("colliders", &options.colliders);
+            ImGui::SameLine();
+            ImGui::Checkbox("grid", &options.grid);
+            ImGui::SliderFloat("full-colour strain", &options.strain_full, 0.005f, 0.5f, "%.3f",
+                               ImGuiSliderFlags_Logarithmic);
+            ImGui::SliderFloat("particle size", &options.particle_scale, 0.1f, 1.0f);
+        }
+        if (ImGui::CollapsingHeader("ball (space)", ImGuiTreeNodeFlags_DefaultOpen)) {
+            ImGui::SliderFloat("speed m/s", &ball_speed, 1.0f, 50.0f);
+            ImGui::SliderFloat("radius m", &ball_radius, 0.02f, 0.5f);
+            ImGui::SliderFloat("mass kg", &ball_mass, 0.1f, 50.0f, "%.1f", ImGuiSliderFlags_Logarithmic);
+            ImGui::Text("%d shot (reset removes them)", balls);
+        }
+        if (ImGui::CollapsingHeader("stats", ImGuiTreeNodeFlags_DefaultOpen)) {
+            const World& w = view->world();
+            const StepTimings& t = w.last_step_timings();
+            float strain = 0;
+            for (std::size_t b = 0; b < w.body_count(); ++b)
+                for (float s : w.link_strains(w.body_at(b))) strain = std::max(strain, std::fabs(s));
+            ImGui::Text("%.0f fps   step %.2f ms", double(ImGui::GetIO().Framerate), step_ms);
+            ImGui::Text("solver: constraints %.2f  collision %.2f  integrate %.2f ms", t.constraints_ms,
+                        t.collision_ms, t.integrate_ms);
+            ImGui::Text("t = %.3f s", w.time());
+            ImGui::Text("%zu bodies  %zu particles  %zu links  %zu colliders", w.body_count(), w.particle_count(),
+                        w.link_count(), w.collider_count());
+            ImGui::Text("kinetic %.4g J  max strain %.4f  penetration %.4f m", w.kinetic_energy(), double(strain),
+                        double(w.max_penetration()));
+            if (grab) ImGui::Text("dragging particle %u", grab->particle);
+        }
+        ImGui::TextDisabled("left: grab / orbit  right: pan  wheel: zoom");
+        ImGui::End();
+    }
+};
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    auto parsed = parse_args(argc, argv);
+    if (!parsed) return 2;
+    Viewer v;
+    v.args = *parsed;
+
+    glfwSetErrorCallback([](int code, const char* what) { std::cerr << "pbdeform-viewer: GLFW " << code << ": " << what << '\n'; });
+    if (!glfwInit()) {
+        std::cerr << "pbdeform-viewer: cannot start GLFW (no display? try xvfb-run -a)\n";
+        return 1;
+    }
+    glfwWindowHint(GLFW_CONTEXT_VERSION_MAJOR, 3);
+    glfwWindowHint(GLFW_CONTEXT_VERSION_MINOR, 3);
+    glfwWindowHint(GLFW_OPENGL_PROFILE, GLFW_OPENGL_CORE_PROFILE);
+    glfwWindowHint(GLFW_OPENGL_FORWARD_COMPAT, GLFW_TRUE);
+    glfwWindowHint(GLFW_SAMPLES, 4);
+    GLFWwindow* window = glfwCreateWindow(v.args.width, v.args.height, "pbdeform", nullptr, nullptr);
+    if (!window) {
+        // Some X servers (Xvfb among them) offer no multisampled visuals.
+        glfwWindowHint(GLFW_SAMPLES, 0);
+        window = glfwCreateWindow(v.args.width, v.args.height, "pbdeform", nullptr, nullptr);
+    }
+    if (!window) {
+        std::cerr << "pbdeform-viewer: cannot open an OpenGL 3.3 core window\n";
+        glfwTerminate();
+        return 1;
+    }
+    glfwMakeContextCurrent(window);
+    // A timed run goes as fast as it can; interactive use follows the display.
+    glfwSwapInterval(v.args.frames > 0 ? 0 : 1);
+
+    IMGUI_CHECKVERSION();
+    ImGui::CreateContext();
+    ImGui::GetIO().IniFilename = nullptr;  // no imgui.ini dropped into the working directory
+    ImGui::StyleColorsDark();
+    ImGui_ImplGlfw_InitForOpenGL(window, true);
+    ImGui_ImplOpenGL3_Init("#version 330 core");
+
+    int rc = 0;
+    {
+        render::Renderer renderer;
+        int win_w = 0, win_h = 0;
+        glfwGetWindowSize(window, &win_w, &win_h);
+        if (!v.load(v.args.scene, float(win_w) / float(std::max(win_h, 1)))) {
+            std::cerr << v.load_error << '\n';
+            rc = 2;
+        }
+        for (long frame = 1; rc == 0 && !glfwWindowShouldClose(window); ++frame) {
+            glfwPollEvents();
+            glfwGetWindowSize(window, &win_w, &win_h);
+            int fb_w = 0, fb_h = 0;
+            glfwGetFramebufferSize(window, &fb_w, &fb_h);
+            const float aspect = float(win_w) / float(std::max(win_h, 1));
+            ImGui_ImplOpenGL3_NewFrame();
+            ImGui_ImplGlfw_NewFrame();
+            ImGui::NewFrame();
+            v.input(window, win_w, win_h);
+            v.advance();
+            v.panel(aspect);
+
+            renderer.add_world(v.view->world(), v.view->skins(), v.options);
+            if (v.grab) {
+                const Vec3 p = v.view->world().position(v.grab->body, v.grab->particle);
+                renderer.line(p, v.grab->target, {250, 200, 0, 255});
+                renderer.point(v.grab->target, 0.5f * v.view->world().body_settings(v.grab->body).radius, {250, 200, 0, 255});
+            }
+            glBindFramebuffer(GL_FRAMEBUFFER, 0);
+            renderer.render(v.camera, fb_w, fb_h, v.options.background);
+            ImGui::Render();
+            ImGui_ImplOpenGL3_RenderDrawData(ImGui::GetDrawData());
+
+            if (v.args.frames > 0 && frame >= v.args.frames) {
+                if (!v.args.screenshot.empty()) {
+                    glReadBuffer(GL_BACK);
+                    if (!image::write_png(v.args.screenshot, render::read_pixels(fb_w, fb_h))) {
+                        std::cerr << "pbdeform-viewer: cannot write " << v.args.screenshot << '\n';
+                        rc = 1;
+                    } else {
+                        std::cerr << "pbdeform-viewer: " << frame << " frames, screenshot " << v.args.screenshot << '\n';
+                    }
+                }
+                break;
+            }
+            glfwSwapBuffers(window);
+        }
+    }
+    ImGui_ImplOpenGL3_Shutdown();
+    ImGui_ImplGlfw_Shutdown();
+    ImGui::DestroyContext();
+    glfwDestroyWindow(window);
+    glfwTerminate();
+    return rc;
+}

@@ -1,0 +1,396 @@
+// cage::from_mesh: particles on the grid points inside a closed mesh (DESIGN.md, "Making a
+// cage from a mesh"). Inside means a generalised winding number >= 1/2 (Jacobson et al.
+// 2013), which degrades gracefully with holes, evaluated with a bounding volume hierarchy
+// whose far nodes are replaced by their dipole (Barill et al. 2018, first order): a few
+// hundred node visits per grid point instead of one solid angle per triangle.
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <numbers>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "pbdeform/cage.h"
+#include "cage/neighbours.h"
+
+namespace pbdeform::cage {
+
+namespace {
+
+// Double precision throughout: the solid angles of thousands of triangles are summed and
+// the result compared with 1/2.
+struct D3 {
+    double x = 0, y = 0, z = 0;
+    double operator[](int i) const { return i == 0 ? x : (i == 1 ? y : z); }
+};
+D3 operator+(D3 a, D3 b) { return {a.x + b.x, a.y + b.y, a.z + b.z}; }
+D3 operator-(D3 a, D3 b) { return {a.x - b.x, a.y - b.y, a.z - b.z}; }
+D3 operator*(D3 a, double s) { return {a.x * s, a.y * s, a.z * s}; }
+double dot(D3 a, D3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
+D3 cross(D3 a, D3 b) { return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x}; }
+double norm(D3 a) { return std::sqrt(dot(a, a)); }
+D3 dmin(D3 a, D3 b) { return {std::min(a.x, b.x), std::min(a.y, b.y), std::min(a.z, b.z)}; }
+D3 dmax(D3 a, D3 b) { return {std::max(a.x, b.x), std::max(a.y, b.y), std::max(a.z, b.z)}; }
+D3 to_d3(Vec3 v) { return {v.x, v.y, v.z}; }
+
+struct Triangle {
+    D3 a, b, c;
+};
+
+// Signed solid angle of a triangle seen from the origin (Van Oosterom and Strackee 1983);
+// positive when the triangle's front (counter-clockwise) side faces away from the origin.
+double solid_angle(D3 a, D3 b, D3 c) {
+    const double la = norm(a), lb = norm(b), lc = norm(c);
+    const double det = dot(a, cross(b, c));
+    const double den = la * lb * lc + dot(a, b) * lc + dot(b, c) * la + dot(c, a) * lb;
+    return 2 * std::atan2(det, den);
+}
+
+// Squared distance from p to a triangle (Ericson, Real-Time Collision Detection, 5.1.5).
+double distance2(D3 p, const Triangle& t) {
+    const D3 ab = t.b - t.a, ac = t.c - t.a, ap = p - t.a;
+    const double d1 = dot(ab, ap), d2 = dot(ac, ap);
+    auto d2to = [&](D3 q) { return dot(p - q, p - q); };
+    if (d1 <= 0 && d2 <= 0) return d2to(t.a);
+    const D3 bp = p - t.b;
+    const double d3 = dot(ab, bp), d4 = dot(ac, bp);
+    if (d3 >= 0 && d4 <= d3) return d2to(t.b);
+    const double vc = d1 * d4 - d3 * d2;
+    if (vc <= 0 && d1 >= 0 && d3 <= 0) return d2to(t.a + ab * (d1 / (d1 - d3)));
+    const D3 cp = p - t.c;
+    const double d5 = dot(ab, cp), d6 = dot(ac, cp);
+    if (d6 >= 0 && d5 <= d6) return d2to(t.c);
+    const double vb = d5 * d2 - d1 * d6;
+    if (vb <= 0 && d2 >= 0 && d6 <= 0) return d2to(t.a + ac * (d2 / (d2 - d6)));
+    const double va = d3 * d6 - d5 * d4;
+    if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0)
+        return d2to(t.b + (t.c - t.b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6))));
+    const double denom = 1 / (va + vb + vc);
+    return d2to(t.a + ab * (vb * denom) + ac * (vc * denom));
+}
+
+double box_distance2(D3 p, D3 lo, D3 hi) {
+    double d2 = 0;
+    for (int a = 0; a < 3; ++a) {
+        const double e = std::max({lo[a] - p[a], 0.0, p[a] - hi[a]});
+        d2 += e * e;
+    }
+    return d2;
+}
+
+class WindingTree {
+public:
+    explicit WindingTree(std::vector<Triangle> tris) : tris_(std::move(tris)) {
+        order_.resize(tris_.size());
+        for (std::uint32_t i = 0; i < order_.size(); ++i) order_[i] = i;
+        nodes_.reserve(2 * tris_.size() / kLeaf + 2);
+        build(0, std::uint32_t(tris_.size()));
+        std::vector<Triangle> sorted(tris_.size());
+        for (std::size_t i = 0; i < order_.size(); ++i) sorted[i] = tris_[order_[i]];
+        tris_ = std::move(sorted);
+    }
+
+    // Winding number at p. Triangles within sqrt(exclude2) of p are left out: for a point
+    // on the surface the result is then the fraction of directions that see the inside
+    // (1/2 on a face, 1/4 on a convex right-angled edge, 0 on an open sheet).
+    double winding(D3 p, double exclude2 = -1) const {
+        double sum = 0;
+        std::uint32_t stack[128];
+        int top = 0;
+        stack[top++] = 0;
+        while (top > 0) {
+            const Node& n = nodes_[stack[--top]];
+            const D3 d = n.centre - p;
+            const double r2 = dot(d, d);
+            if (r2 > kFar2 * n.radius2 && r2 > 0) {
+                sum += dot(n.area, d) / (r2 * std::sqrt(r2));
+                continue;
+            }
+            if (n.count > 0) {
+                for (std::uint32_t t = n.first; t < n.first + n.count; ++t) {
+                    const Triangle& tri = tris_[t];
+                    if (exclude2 >= 0 && distance2(p, tri) <= exclude2) continue;
+                    sum += solid_angle(tri.a - p, tri.b - p, tri.c - p);
+                }
+            } else {
+                stack[top++] = n.left;
+                stack[top++] = n.right;
+            }
+        }
+        return sum / (4 * std::numbers::pi);
+    }
+
+    // Whether some triangle is within sqrt(r2) of p.
+    bool near(D3 p, double r2) const {
+        std::uint32_t stack[128];
+        int top = 0;
+        stack[top++] = 0;
+        while (top > 0) {
+            const Node& n = nodes_[stack[--top]];
+            if (box_distance2(p, n.lo, n.hi) > r2) continue;
+            if (n.count > 0) {
+                for (std::uint32_t t = n.first; t < n.first + n.count; ++t)
+                    if (distance2(p, tris_[t]) <= r2) return true;
+            } else {
+                stack[top++] = n.left;
+                stack[top++] = n.right;
+            }
+        }
+        return false;
+    }
+
+private:
+    static constexpr std::uint32_t kLeaf = 8;
+    // A node is "far" beyond 2.5 of its radii; checked against exact sums in the tests.
+    static constexpr double kFar2 = 2.5 * 2.5;
+
+    struct Node {
+        D3 lo, hi;           // bounds of the node's triangles
+        D3 centre;           // area-weighted centroid (bounds centre when the area is 0)
+        D3 area;             // sum of the triangles' vector areas (1/2 (b - a) x (c - a))
+        double radius2 = 0;  // squared distance from centre to the farthest vertex
+        std::uint32_t first = 0, count = 0;  // leaf: triangles [first, first + count)
+        std::uint32_t left = 0, right = 0;   // inner node (count == 0)
+    };
+
+    // Median split along the widest axis of the centroids; depth stays near log2(n / 8),
+    // far below the traversal stacks' 128.
+    std::uint32_t build(std::uint32_t begin, std::uint32_t end) {
+        const std::uint32_t index = std::uint32_t(nodes_.size());
+        nodes_.emplace_back();
+        Node n;
+        n.lo = {INFINITY, INFINITY, INFINITY};
+        n.hi = {-INFINITY, -INFINITY, -INFINITY};
+        D3 clo = n.lo, chi = n.hi, weighted{};
+        double total = 0;
+        for (std::uint32_t i = begin; i < end; ++i) {
+            const Triangle& t = tris_[order_[i]];
+            n.lo = dmin(dmin(n.lo, t.a), dmin(t.b, t.c));
+            n.hi = dmax(dmax(n.hi, t.a), dmax(t.b, t.c));
+            const D3 centroid = (t.a + t.b + t.c) * (1.0 / 3);
+            clo = dmin(clo, centroid);
+            chi = dmax(chi, centroid);
+            const D3 va = cross(t.b - t.a, t.c - t.a) * 0.5;
+            n.area = n.area + va;
+            const double a = norm(va);
+            weighted = weighted + centroid * a;
+            total += a;
+        }
+        n.centre = total > 0 ? weighted * (1 / total) : (n.lo + n.hi) * 0.5;
+        for (std::uint32_t i = begin; i < end; ++i) {
+            const Triangle& t = tris_[order_[i]];
+            for (D3 v : {t.a, t.b, t.c}) n.radius2 = std::max(n.radius2, dot(v - n.centre, v - n.centre));
+        }
+        if (end - begin <= kLeaf) {
+            n.first = begin;
+            n.count = end - begin;
+            nodes_[index] = n;
+            return index;
+        }
+        const D3 ext = chi - clo;
+        const int axis = ext.x >= ext.y && ext.x >= ext.z ? 0 : (ext.y >= ext.z ? 1 : 2);
+        const std::uint32_t mid = begin + (end - begin) / 2;
+        std::nth_element(order_.begin() + begin, order_.begin() + mid, order_.begin() + end,
+                         [&](std::uint32_t l, std::uint32_t r) {
+                             const Triangle &a = tris_[l], &b = tris_[r];
+                             return a.a[axis] + a.b[axis] + a.c[axis] < b.a[axis] + b.b[axis] + b.c[axis];
+                         });
+        n.left = build(begin, mid);
+        n.right = build(mid, end);
+        nodes_[index] = n;
+        return index;
+    }
+
+    std::vector<Triangle> tris_;
+    std::vector<std::uint32_t> order_;
+    std::vector<Node> nodes_;
+};
+
+// The mesh's triangles with vertices welded by exact position (uv seams repeat positions
+// bit for bit), isolated flipped triangles turned, degenerate ones dropped.
+struct CleanMesh {
+    std::vector<Triangle> triangles;
+    std::size_t flipped = 0;
+    std::size_t open_edges = 0;
+};
+
+CleanMesh clean(const Mesh& mesh) {
+    const std::size_t nv = mesh.positions.size();
+    std::vector<std::uint32_t> order(nv);
+    for (std::uint32_t i = 0; i < nv; ++i) order[i] = i;
+    auto less = [&](std::uint32_t l, std::uint32_t r) {
+        const Vec3 a = mesh.positions[l], b = mesh.positions[r];
+        return std::array{a.x, a.y, a.z} < std::array{b.x, b.y, b.z};
+    };
+    std::sort(order.begin(), order.end(), less);
+    std::vector<std::uint32_t> weld(nv);
+    std::uint32_t id = 0;
+    for (std::size_t i = 0; i < nv; ++i) {
+        if (i > 0 && less(order[i - 1], order[i])) ++id;
+        weld[order[i]] = id;
+    }
+
+    std::vector<std::array<std::uint32_t, 3>> tris;
+    tris.reserve(mesh.indices.size() / 3);
+    for (std::size_t t = 0; t + 2 < mesh.indices.size(); t += 3) {
+        const std::array<std::uint32_t, 3> w{weld[mesh.indices[t]], weld[mesh.indices[t + 1]], weld[mesh.indices[t + 2]]};
+        if (w[0] != w[1] && w[1] != w[2] && w[2] != w[0]) tris.push_back(w);
+    }
+    auto key = [](std::uint32_t a, std::uint32_t b) { return (std::uint64_t(a) << 32) | b; };
+    std::vector<std::uint64_t> directed, undirected;
+    directed.reserve(3 * tris.size());
+    undirected.reserve(3 * tris.size());
+    for (const auto& t : tris)
+        for (int e = 0; e < 3; ++e) {
+            const std::uint32_t a = t[std::size_t(e)], b = t[std::size_t((e + 1) % 3)];
+            directed.push_back(key(a, b));
+            undirected.push_back(key(std::min(a, b), std::max(a, b)));
+        }
+    std::sort(directed.begin(), directed.end());
+    std::sort(undirected.begin(), undirected.end());
+    auto count = [](const std::vector<std::uint64_t>& v, std::uint64_t k) {
+        auto [lo, hi] = std::equal_range(v.begin(), v.end(), k);
+        return std::size_t(hi - lo);
+    };
+
+    CleanMesh out;
+    for (std::size_t i = 0; i < undirected.size();) {
+        std::size_t j = i;
+        while (j < undirected.size() && undirected[j] == undirected[i]) ++j;
+        if (j - i == 1) ++out.open_edges;
+        i = j;
+    }
+    // A triangle that runs its edges the same way as the neighbours across them, more often
+    // than the opposite way, is wound against them; decided from the original windings, so
+    // the result does not depend on triangle order.
+    std::vector<bool> flip(tris.size(), false);
+    for (std::size_t t = 0; t < tris.size(); ++t) {
+        std::size_t same = 0, opposite = 0;
+        for (int e = 0; e < 3; ++e) {
+            const std::uint32_t a = tris[t][std::size_t(e)], b = tris[t][std::size_t((e + 1) % 3)];
+            same += count(directed, key(a, b)) - 1;
+            opposite += count(directed, key(b, a));
+        }
+        flip[t] = same > opposite;
+    }
+    // Welded ids back to positions: any vertex of the id will do, they are equal.
+    std::vector<Vec3> welded(std::size_t(id) + 1);
+    for (std::size_t v = 0; v < nv; ++v) welded[weld[v]] = mesh.positions[v];
+    out.triangles.reserve(tris.size());
+    for (std::size_t t = 0; t < tris.size(); ++t) {
+        const D3 a = to_d3(welded[tris[t][0]]), b = to_d3(welded[tris[t][1]]), c = to_d3(welded[tris[t][2]]);
+        if (flip[t]) {
+            out.triangles.push_back({a, c, b});
+            ++out.flipped;
+        } else {
+            out.triangles.push_back({a, b, c});
+        }
+    }
+    return out;
+}
+
+[[noreturn]] void invalid(const std::string& what) { throw std::invalid_argument("cage::from_mesh: " + what); }
+
+std::string metres(double v) {
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%.3g", v);
+    return buf;
+}
+
+}  // namespace
+
+MeshCage from_mesh(const Mesh& mesh, float spacing, int neighbourhood) {
+    if (!(spacing > 0) || !std::isfinite(spacing)) invalid("spacing must be a finite number > 0");
+    if (neighbourhood != 0 && neighbourhood != 6 && neighbourhood != 18 && neighbourhood != 26)
+        invalid("neighbourhood must be 6, 18 or 26, got " + std::to_string(neighbourhood));
+    if (mesh.indices.size() < 3 || mesh.indices.size() % 3 != 0) invalid("the mesh has no triangles");
+    for (std::uint32_t i : mesh.indices)
+        if (i >= mesh.positions.size()) invalid("mesh index " + std::to_string(i) + " out of range");
+    D3 lo{INFINITY, INFINITY, INFINITY}, hi{-INFINITY, -INFINITY, -INFINITY};
+    for (std::uint32_t i : mesh.indices) {
+        const Vec3 p = mesh.positions[i];
+        if (!is_finite(p)) invalid("non-finite mesh vertex " + std::to_string(i));
+        lo = dmin(lo, to_d3(p));
+        hi = dmax(hi, to_d3(p));
+    }
+
+    MeshCage result;
+    MeshCageReport& report = result.report;
+    const double s = spacing;
+    std::array<double, 3> start{};
+    double total = 1;
+    for (int a = 0; a < 3; ++a) {
+        const double extent = hi[a] - lo[a];
+        // The small slack keeps a side that is a multiple of the spacing from losing its
+        // last point to round-off (1.0 / 0.1f is 9.99999985).
+        const double n = std::floor(extent / s + 1e-4) + 1;
+        total *= n;
+        if (total > double(std::int64_t(1) << 24))
+            invalid("spacing " + metres(s) + " m makes more than 16777216 grid points over the mesh bounds; raise it");
+        report.grid[std::size_t(a)] = int(n);
+        start[std::size_t(a)] = lo[a] + (extent - (n - 1) * s) / 2;  // centred in the bounds
+    }
+    const int nx = report.grid[0], ny = report.grid[1], nz = report.grid[2];
+    report.grid_points = std::size_t(nx) * std::size_t(ny) * std::size_t(nz);
+
+    CleanMesh cleaned = clean(mesh);
+    if (cleaned.triangles.empty()) invalid("the mesh has no triangle of non-zero size");
+    report.flipped_faces = cleaned.flipped;
+    report.open_edges = cleaned.open_edges;
+    const WindingTree tree(std::move(cleaned.triangles));
+
+    // On the surface: within this of a triangle (1e-4 spacing, far above float round-off of
+    // the grid coordinates, far below anything a cage resolves).
+    const double surface2 = (1e-4 * s) * (1e-4 * s);
+    std::vector<std::int32_t> slot(report.grid_points, -1);
+    Cage& c = result.cage;
+    for (int iz = 0; iz < nz; ++iz)
+        for (int iy = 0; iy < ny; ++iy)
+            for (int ix = 0; ix < nx; ++ix) {
+                const Vec3 p{float(start[0] + ix * s), float(start[1] + iy * s), float(start[2] + iz * s)};
+                const D3 q = to_d3(p);
+                // A point on the surface sees its own triangles edge-on, where the solid
+                // angle jumps by 4 pi: leave them out and keep the point unless it is on
+                // the outside of an edge or an open sheet.
+                const bool on_surface = tree.near(q, surface2);
+                const bool keep = on_surface ? tree.winding(q, surface2) >= 0.1 : tree.winding(q) >= 0.5;
+                if (!keep) continue;
+                slot[std::size_t(ix) + std::size_t(nx) * (std::size_t(iy) + std::size_t(ny) * std::size_t(iz))] =
+                    std::int32_t(c.positions.size());
+                c.positions.push_back(p);
+            }
+    if (c.positions.empty())
+        invalid("no grid point at spacing " + metres(s) + " m lies inside the mesh (bounds " + metres(hi.x - lo.x) +
+                " x " + metres(hi.y - lo.y) + " x " + metres(hi.z - lo.z) +
+                " m): the mesh is too thin or not closed; use a smaller spacing");
+
+    // Links as cage::lattice makes them, skipping pairs with a point outside: the offset x
+    // parity classes still share no particle, since the kept points are a subset.
+    const int offsets = detail::offset_count(neighbourhood);
+    for (int o = 0; o < offsets; ++o) {
+        const int dx = detail::kOffsets[o][0], dy = detail::kOffsets[o][1], dz = detail::kOffsets[o][2];
+        for (int parity = 0; parity < 8; ++parity) {
+            const int px = parity & 1, py = (parity >> 1) & 1, pz = (parity >> 2) & 1;
+            for (int iz = pz; iz < nz; iz += 2)
+                for (int iy = py; iy < ny; iy += 2)
+                    for (int ix = px; ix < nx; ix += 2) {
+                        const int jx = ix + dx, jy = iy + dy, jz = iz + dz;
+                        if (jx < 0 || jx >= nx || jy < 0 || jy >= ny || jz < 0 || jz >= nz) continue;
+                        const std::int32_t a = slot[std::size_t(ix + nx * (iy + ny * iz))];
+                        const std::int32_t b = slot[std::size_t(jx + nx * (jy + ny * jz))];
+                        if (a < 0 || b < 0) continue;
+                        c.links.push_back({std::uint32_t(a), std::uint32_t(b)});
+                        c.link_colours.push_back(std::uint16_t(o * 8 + parity));
+                    }
+        }
+    }
+    if (c.positions.size() == report.grid_points) c.lattice_dims = {nx, ny, nz};
+    report.particles = c.positions.size();
+    report.links = c.links.size();
+    return result;
+}
+
+}  // namespace pbdeform::cage

@@ -1,0 +1,76 @@
+// Dynamic and kinematic rigid bodies (sphere, box, capsule) advanced in the same substep
+// loop as the particles, XPBD style (Mueller et al. 2020): positional contact corrections
+// shared between body and particle through generalised inverse masses, velocities from
+// the pose change, then a velocity pass for restitution.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "collision/colliders.h"
+#include "collision/contacts.h"
+#include "core/particles.h"
+
+namespace pbdeform::collision {
+
+struct Rigid {
+    ColliderRt shape;                 // world space, refreshed from the pose
+    Motion motion = Motion::dynamic;
+    bool active = true;               // false until spawn_time
+    float spawn_time = 0;
+    float inv_mass = 0;               // 0 for kinematic
+    Vec3 inv_inertia{};               // local principal axes
+    float capsule_half = 0;           // capsule: half the segment length along local y
+    double px = 0, py = 0, pz = 0;    // centre of mass
+    Quat q{};
+    Vec3 v{}, w{};                    // linear and angular velocity
+    double ppx = 0, ppy = 0, ppz = 0; // pose at the substep's start
+    Quat q_prev{};
+    // The body's velocity and rotation at spawn, for the reset a kinematic body keeps.
+    Vec3 v_set{}, w_set{};
+
+    Vec3 position() const { return {float(px), float(py), float(pz)}; }
+};
+
+Rigid make_rigid(const ColliderSettings& s);
+void refresh_shape(Rigid& b);
+void predict(Rigid& b, Vec3 gravity, float h);
+void update_velocity(Rigid& b, float h);
+
+// Inverse inertia in world space and the generalised inverse mass along n at arm r.
+Mat3 inv_inertia_world(const Rigid& b);
+float inv_mass_at(const Rigid& b, Vec3 r, Vec3 n);
+// A positional impulse p (kg m) at arm r: moves and turns the body.
+void apply_position_impulse(Rigid& b, Vec3 p, Vec3 r);
+void apply_velocity_impulse(Rigid& b, Vec3 p, Vec3 r);
+
+struct RigidContact {
+    std::uint32_t rigid;
+    std::int32_t particle;  // -1: against a fixed collider
+    Vec3 normal;            // fixed: out of the collider into the rigid; particle: out of the rigid
+    Vec3 arm;               // contact point minus the rigid's centre
+    float vn_before;        // normal velocity (relative to the rigid) before the solve
+    float restitution;
+    float radius;           // the particle's, 0 against a fixed collider
+};
+
+// Rigid against fixed colliders: pushes the body out, friction at position level.
+void solve_rigid_fixed(Rigid& b, std::uint32_t index, const std::vector<ColliderRt>& fixed, float h,
+                       std::vector<RigidContact>& out, bool record);
+
+// Particles [begin, end) against one moving rigid, two-way. A body that moves more than
+// half a particle radius in the substep is marched along its path in steps that short, so a
+// fast projectile pushes what lies in its path instead of jumping past it.
+struct ParticleRigidScratch {
+    std::vector<std::uint32_t> candidates;
+    std::vector<std::int32_t> slot;  // per particle: index into the contact list, -1 none
+};
+void solve_particles_rigid(P4* x, const P4* x_prev, const Vec3* v, const ParticleMaterial& mat, Rigid& b,
+                           std::uint32_t index, std::size_t begin, std::size_t end, float min_radius,
+                           ParticleRigidScratch& scratch, std::vector<RigidContact>& out, bool record);
+
+// Restitution for every recorded rigid contact.
+void rigid_contact_velocities(std::vector<Rigid>& rigids, Vec3* v, const P4* x, const std::vector<RigidContact>& contacts,
+                              float h, float gravity_length);
+
+}  // namespace pbdeform::collision
