@@ -178,7 +178,8 @@ INSTANTIATE_TEST_SUITE_P(
                 "/colliders/0/b", "missing key"},
         BadCase{"later_tets", body(R"(, "tets": { "model": "volume" })"), "/bodies/0/tets", "not supported yet"},
         BadCase{"skin_missing_mesh", body(R"(, "skin": { "mesh": "x.obj" })"), "/bodies/0/skin/mesh", "cannot load 'x.obj': "},
-        BadCase{"later_plastic", body(R"(, "links": { "neighbourhood": 6, "plastic": { "yield": 0.1 } })"), "/bodies/0/links/plastic", "not supported yet"},
+        BadCase{"plastic_no_yield", body(R"(, "links": { "neighbourhood": 6, "plastic": { "max": 0.1 } })"), "/bodies/0/links/plastic/yield", "missing key"},
+        BadCase{"break_negative", body(R"(, "links": { "neighbourhood": 6, "break": -0.5 })"), "/bodies/0/links/break", "> 0"},
         BadCase{"later_mesh_collider", R"({ "colliders": [ { "type": "mesh", "mesh": "a.obj" } ] })", "/colliders/0/type", "not supported yet"},
         BadCase{"duration_negative", R"({ "duration": -1 })", "/duration", ">= 0"}),
     [](const auto& test_info) { return std::string(test_info.param.name); });

@@ -4,12 +4,19 @@
 #include <algorithm>
 #include <cmath>
 #include <random>
+#include <string>
 
 #include "pbdeform/cage.h"
 #include "pbdeform/world.h"
 #include "test_util.h"
 
 using namespace pbdeform;
+
+namespace {
+std::string sweep_name(const ::testing::TestParamInfo<Sweep>& param) {
+    return param.param == Sweep::shuffled ? "shuffled" : "symmetric";
+}
+}  // namespace
 
 class HangingCloth : public ::testing::TestWithParam<Sweep> {};
 
@@ -42,7 +49,7 @@ TEST_P(HangingCloth, PinsHoldAndSheetRests) {
     EXPECT_LT(w.position(id, 0).y, 0.05f);
 }
 
-INSTANTIATE_TEST_SUITE_P(Sweeps, HangingCloth, ::testing::Values(Sweep::shuffled, Sweep::symmetric));
+INSTANTIATE_TEST_SUITE_P(Sweeps, HangingCloth, ::testing::Values(Sweep::shuffled, Sweep::symmetric), sweep_name);
 
 class XpbdStiffness : public ::testing::TestWithParam<std::tuple<int, int>> {};
 
@@ -109,7 +116,7 @@ TEST_P(StiffLattice, SweepOrderIsStableInFallAndRest) {
     EXPECT_NEAR(w.aabb(id).min.y, 0.05f, 0.005f);
 }
 
-INSTANTIATE_TEST_SUITE_P(Sweeps, StiffLattice, ::testing::Values(Sweep::shuffled, Sweep::symmetric));
+INSTANTIATE_TEST_SUITE_P(Sweeps, StiffLattice, ::testing::Values(Sweep::shuffled, Sweep::symmetric), sweep_name);
 
 TEST(Solver, DampingDoesNotMoveTheRestPoint) {
     auto rest_height = [](float damping) {

@@ -301,7 +301,8 @@ int cmd_run(int argc, char** argv) {
         for (std::size_t b = 0; b < world.body_count(); ++b)
             for (float s : world.link_strains(world.body_at(b))) max_strain = std::max(max_strain, std::fabs(s));
         stats << io::format_float(float(world.time())) << ',' << world.kinetic_energy() << ','
-              << io::format_float(world.max_penetration()) << ",0," << io::format_float(max_strain) << ',' << ms << '\n';
+              << io::format_float(world.max_penetration()) << ',' << world.broken_link_count() << ','
+              << io::format_float(max_strain) << ',' << ms << '\n';
         output_frame(f);
         progress.update(world.time());
         if ((bad = world.find_non_finite())) break;
@@ -318,7 +319,7 @@ int cmd_run(int argc, char** argv) {
     summary["particles"] = std::int64_t(world.particle_count());
     summary["links"] = std::int64_t(world.link_count());
     summary["tets"] = 0;
-    summary["broken_links"] = 0;
+    summary["broken_links"] = std::int64_t(world.broken_link_count());
     summary["finite"] = !bad.has_value();
     summary["substeps"] = world.settings().substeps;
     summary["iterations"] = world.settings().iterations;

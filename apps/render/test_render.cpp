@@ -2,6 +2,7 @@
 // body, and a dent changes the picture; `pbdeform render` writes frames and a strip.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <array>
 #include <cstdint>
 #include <cstdlib>
@@ -98,6 +99,15 @@ TEST(Image, TextAndLinesDraw) {
     EXPECT_GT(ink, 50);
     EXPECT_LT(img.at(100, 40).g, 128);
     EXPECT_EQ(image::hconcat(std::vector<image::Image>{img, img}, 4, {}).width, 404);
+
+    // Every glyph whole, the last one too (a short vertex buffer used to cut "500").
+    image::Image label(100, 30);
+    image::draw_text(label, 0, 0, "500", {0, 0, 0, 255}, 1);
+    int right = -1;
+    for (int y = 0; y < 30; ++y)
+        for (int x = 0; x < 100; ++x)
+            if (label.at(x, y).r < 128) right = std::max(right, x);
+    EXPECT_GE(right, image::text_width("500", 1) - 3);
 }
 
 #ifdef PBDEFORM_HAVE_RENDER

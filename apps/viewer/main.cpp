@@ -137,7 +137,8 @@ struct Viewer {
     std::optional<Grab> grab;
     bool orbiting = false;
     double step_ms = 0;
-    bool space_was_down = false;
+    StepTimings timings;
+    bool shoot_requested = false;  // set by the key callback, so a short tap is not missed
 
     bool load(const fs::path& file, float aspect) {
         try {
@@ -174,7 +175,7 @@ struct Viewer {
         ++balls;
     }
 
-    void input(GLFWwindow* window, int win_w, int win_h) {
+    void input(int win_w, int win_h) {
         ImGuiIO& io = ImGui::GetIO();
         const float mx = io.MousePos.x, my = io.MousePos.y;
         const render::Ray ray = camera.ray(mx, my, win_w, win_h);
@@ -194,30 +195,45 @@ struct Viewer {
         if (orbiting) camera.orbit(-io.MouseDelta.x * 0.01f, io.MouseDelta.y * 0.01f);
         if (grab) grab->target = ray.origin + ray.dir * grab->depth;
 
-        const bool space = glfwGetKey(window, GLFW_KEY_SPACE) == GLFW_PRESS;
-        if (space && !space_was_down && !io.WantCaptureKeyboard) shoot(ray);
-        space_was_down = space;
+        if (shoot_requested) shoot(ray);
+        shoot_requested = false;
     }
 
     void advance() {
         if (!view || !(playing || step_once)) return;
         step_once = false;
         World& world = view->world();
-        if (grab) {
-            // The grabbed particle is led toward the cursor, half the way per frame, and its
-            // velocity cleared: a stiff, damped pull the rest of the body follows through
-            // its links (World has no attachment constraint to do this per substep).
-            const Vec3 p = world.position(grab->body, grab->particle);
-            world.set_position(grab->body, grab->particle, p + (grab->target - p) * 0.5f, true);
-        }
+        const float dt = view->scene().solver.dt * speed;
         const auto t0 = std::chrono::steady_clock::now();
-        view->step(view->scene().solver.dt * speed);
+        if (!grab) {
+            view->step(dt);
+            timings = world.last_step_timings();
+        } else {
+            // Dragging: the frame runs as its substeps, one step(h) each (the same solver
+            // steps), and before each the grabbed particle is led part of the way to the
+            // cursor with its velocity cleared: a stiff, damped pull that the body follows
+            // through its links. (World has no attachment constraint to do it inside step.)
+            const int n = world.settings().substeps;
+            world.set_substeps(1);
+            timings = {};
+            for (int i = 0; i < n; ++i) {
+                const Vec3 p = world.position(grab->body, grab->particle);
+                world.set_position(grab->body, grab->particle, p + (grab->target - p) * 0.3f, true);
+                world.step(dt / float(n));
+                const StepTimings& t = world.last_step_timings();
+                timings.constraints_ms += t.constraints_ms;
+                timings.collision_ms += t.collision_ms;
+                timings.integrate_ms += t.integrate_ms;
+            }
+            world.set_substeps(n);
+            view->update_skins();
+        }
         step_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     }
 
     void panel(float aspect) {
         ImGui::SetNextWindowPos({10, 10}, ImGuiCond_FirstUseEver);
-        ImGui::SetNextWindowSize({330, 0}, ImGuiCond_FirstUseEver);
+        ImGui::SetNextWindowSize({430, 0}, ImGuiCond_FirstUseEver);
         ImGui::Begin("pbdeform");
         if (!scenes.empty()) {
             std::string current = scenes[std::size_t(scene_index)].filename().string();
@@ -272,7 +288,7 @@ struct Viewer {
         }
         if (ImGui::CollapsingHeader("stats", ImGuiTreeNodeFlags_DefaultOpen)) {
             const World& w = view->world();
-            const StepTimings& t = w.last_step_timings();
+            const StepTimings& t = timings;
             float strain = 0;
             for (std::size_t b = 0; b < w.body_count(); ++b)
                 for (float s : w.link_strains(w.body_at(b))) strain = std::max(strain, std::fabs(s));
@@ -324,6 +340,14 @@ int main(int argc, char** argv) {
     // A timed run goes as fast as it can; interactive use follows the display.
     glfwSwapInterval(v.args.frames > 0 ? 0 : 1);
 
+    // Installed before imgui's, which chains to it.
+    glfwSetWindowUserPointer(window, &v);
+    glfwSetKeyCallback(window, [](GLFWwindow* w, int key, int, int action, int) {
+        auto* viewer = static_cast<Viewer*>(glfwGetWindowUserPointer(w));
+        if (key == GLFW_KEY_SPACE && action == GLFW_PRESS && !ImGui::GetIO().WantCaptureKeyboard)
+            viewer->shoot_requested = true;
+    });
+
     IMGUI_CHECKVERSION();
     ImGui::CreateContext();
     ImGui::GetIO().IniFilename = nullptr;  // no imgui.ini dropped into the working directory
@@ -349,7 +373,7 @@ int main(int argc, char** argv) {
             ImGui_ImplOpenGL3_NewFrame();
             ImGui_ImplGlfw_NewFrame();
             ImGui::NewFrame();
-            v.input(window, win_w, win_h);
+            v.input(win_w, win_h);
             v.advance();
             v.panel(aspect);
 

@@ -42,6 +42,18 @@ struct Cage {
     std::array<int, 3> lattice_dims{0, 0, 0};  // grid counts when built on a lattice
 };
 
+// Permanent deformation of links, node/beam style (DESIGN.md "Permanent deformation"). All
+// strains are relative length changes. Beyond `yield` (elastic strain against the current
+// rest length) the rest length follows so the elastic strain stays at yield: at once when
+// creep is 0 (metal), else relaxing at `creep` per second, 1 - exp(-creep h) of the excess
+// per substep. The plastic strain (rest against the original length) never passes `max`.
+struct LinkPlasticity {
+    bool enabled = false;
+    float yield = 0.02f;
+    float max = 0.3f;
+    float creep = 0;  // 1/s; 0: instant
+};
+
 struct BodySettings {
     std::string name;
     Cage cage;
@@ -52,6 +64,9 @@ struct BodySettings {
     float restitution = 0.0f;        // [0, 1]
     float damping = 0.0f;            // 1/s: velocities decay like exp(-damping t)
     float link_compliance = 0.0f;    // m/N, 0 = rigid links
+    LinkPlasticity plastic;
+    float break_strain = 0;          // a link snaps when stretched past this strain (against
+                                     // its original length); 0: unbreakable
     std::vector<std::uint32_t> fixed;  // pinned particle indices (inverse mass 0)
 };
 

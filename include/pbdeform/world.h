@@ -39,6 +39,15 @@ struct ColliderState {
     bool active = true;  // false before its spawn_time
 };
 
+// Something a game may react to, reported by the step it happened in.
+struct LinkEvent {
+    enum class Kind : std::uint8_t { broke };
+    double time;         // s
+    BodyId body;
+    std::uint32_t link;  // index into the body's original links (BodySettings::cage.links)
+    Kind kind;
+};
+
 // Per-frame timings, for benchmarks and the viewer (wall clock, ms).
 struct StepTimings {
     double constraints_ms = 0, collision_ms = 0, integrate_ms = 0;
@@ -82,8 +91,13 @@ public:
     std::size_t particle_count(BodyId id) const;
     std::vector<Vec3> positions(BodyId id) const;       // in the body's own order
     std::vector<Vec3> velocities(BodyId id) const;
-    std::vector<Link> links(BodyId id) const;           // body-local indices
+    std::vector<Link> links(BodyId id) const;           // intact links, body-local indices
     std::vector<float> link_strains(BodyId id) const;   // (L - d) / d, same order as links()
+    std::vector<float> link_rest_lengths(BodyId id) const;  // d now (plastic), same order
+    std::size_t broken_link_count(BodyId id) const;
+    std::size_t broken_link_count() const;
+    // Events of the last step() (cleared when the next one starts).
+    const std::vector<LinkEvent>& events() const;
     Vec3 position(BodyId id, std::uint32_t particle) const;
     Vec3 center_of_mass(BodyId id) const;
     Vec3 linear_momentum(BodyId id) const;

@@ -1,5 +1,6 @@
 #include "constraints/links.h"
 
+#include <algorithm>
 #include <cmath>
 
 namespace pbdeform::constraints {
@@ -39,6 +40,30 @@ void project_links(P4* x, LinkArrays& l, float inv_h2, std::size_t begin, std::s
         project<true>(x, l.a.data(), l.b.data(), l.rest.data(), l.compliance.data(), l.lambda.data(), inv_h2, begin, end);
     else
         project<false>(x, l.a.data(), l.b.data(), l.rest.data(), l.compliance.data(), l.lambda.data(), inv_h2, begin, end);
+}
+
+void project_plasticity(const P4* x, LinkArrays& l, std::size_t begin, std::size_t end,
+                        std::vector<std::uint32_t>& broken) {
+    for (std::size_t k = begin; k < end; ++k) {
+        const P4& p = x[l.a[k]];
+        const P4& q = x[l.b[k]];
+        const float dx = float(p.x - q.x), dy = float(p.y - q.y), dz = float(p.z - q.z);
+        const float len = std::sqrt(dx * dx + dy * dy + dz * dz);
+        const float rest0 = l.rest0[k];
+        if (len - rest0 > l.break_at[k] * rest0) {
+            broken.push_back(std::uint32_t(k));
+            continue;
+        }
+        const float d = l.rest[k];
+        const float strain = (len - d) / d;
+        const float y = l.yield[k];
+        if (!(std::fabs(strain) > y)) continue;
+        // The rest length at which the elastic strain is exactly the yield strain.
+        const float target = len / (1 + (strain > 0 ? y : -y));
+        float next = target + (d - target) * l.creep_keep[k];
+        const float lo = rest0 * (1 - l.max_plastic[k]), hi = rest0 * (1 + l.max_plastic[k]);
+        l.rest[k] = std::clamp(next, lo, hi);
+    }
 }
 
 }  // namespace pbdeform::constraints

@@ -15,12 +15,24 @@ struct LinkArrays {
     std::vector<float> rest;        // rest length d (m)
     std::vector<float> compliance;  // alpha (m/N)
     std::vector<float> lambda;      // multiplier, reset each substep (used with iterations > 1)
+    // Permanent deformation, read only by project_plasticity.
+    std::vector<float> rest0;       // original rest length
+    std::vector<float> yield;       // elastic strain limit; +inf: elastic
+    std::vector<float> creep_keep;  // exp(-creep h) for this substep size; 0: instant flow
+    std::vector<float> max_plastic; // bound of |rest / rest0 - 1|
+    std::vector<float> break_at;    // strain against rest0 that snaps the link; +inf: never
 
     std::size_t size() const { return a.size(); }
     void resize(std::size_t n) {
         a.resize(n), b.resize(n), rest.resize(n), compliance.resize(n), lambda.resize(n);
+        rest0.resize(n), yield.resize(n), creep_keep.resize(n), max_plastic.resize(n), break_at.resize(n);
     }
 };
+
+// After a substep's projection: plastic flow of links [begin, end) from their lengths now.
+// Appends the index of every link past its break strain to `broken` (not yet removed).
+void project_plasticity(const P4* x, LinkArrays& links, std::size_t begin, std::size_t end,
+                        std::vector<std::uint32_t>& broken);
 
 // Projects links [begin, end) once, Gauss-Seidel. With_lambda keeps the multiplier (needed
 // when a substep sweeps more than once); without it lambda is taken as 0, exact for one sweep.

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <numeric>
 #include <stdexcept>
 #include <string>
@@ -62,13 +63,22 @@ struct World::State {
 
     constraints::PinArrays pins;
 
+    // Permanent deformation: creep rates per link slot and exp(-rate h) cached for one h.
+    bool any_plasticity = false;
+    std::vector<float> creep_rate;
+    float creep_h = -1;
+    std::vector<std::uint32_t> broken_scratch;
+    std::vector<LinkEvent> events;
+
     struct BodyRec {
         BodySettings settings;
         std::uint32_t first = 0, count = 0;
         std::uint32_t generation = 1;
         float mass = 0;
         std::vector<std::uint16_t> link_colours;  // body-local link -> colour
-        std::vector<std::uint32_t> link_slot;     // body-local link -> index in `links`
+        std::vector<std::uint32_t> link_slot;     // body-local link -> index in `links`, UINT32_MAX: broken
+        std::vector<std::uint8_t> link_broken;    // body-local link -> snapped
+        std::uint32_t broken_count = 0;
     };
     std::vector<BodyRec> bodies;
     std::vector<float> body_friction, body_restitution, body_damping_factor;
@@ -120,6 +130,7 @@ void World::State::rebuild_links() {
     std::uint16_t colours = 0;
     for (std::uint32_t bi = 0; bi < bodies.size(); ++bi)
         for (std::uint32_t k = 0; k < bodies[bi].link_colours.size(); ++k) {
+            if (bodies[bi].link_broken[k]) continue;
             recs.push_back({bodies[bi].link_colours[k], bi, k});
             colours = std::max<std::uint16_t>(colours, std::uint16_t(bodies[bi].link_colours[k] + 1));
         }
@@ -128,6 +139,8 @@ void World::State::rebuild_links() {
     constraints::LinkArrays old = std::move(links);
     links = {};
     links.resize(recs.size());
+    creep_rate.assign(recs.size(), 0.0f);
+    creep_h = -1;
     colour_begin.assign(std::size_t(colours) + 1, 0);
     for (std::size_t k = 0; k < recs.size(); ++k) {
         BodyRec& b = bodies[recs[k].body];
@@ -141,6 +154,13 @@ void World::State::rebuild_links() {
             links.rest[k] = length(b.settings.cage.positions[l[0]] - b.settings.cage.positions[l[1]]);
         }
         links.compliance[k] = b.settings.link_compliance;
+        const float inf = std::numeric_limits<float>::infinity();
+        links.rest0[k] = length(b.settings.cage.positions[l[0]] - b.settings.cage.positions[l[1]]);
+        const LinkPlasticity& pl = b.settings.plastic;
+        links.yield[k] = pl.enabled ? pl.yield : inf;
+        links.max_plastic[k] = pl.enabled ? pl.max : 0.0f;
+        links.break_at[k] = b.settings.break_strain > 0 ? b.settings.break_strain : inf;
+        creep_rate[k] = pl.enabled ? pl.creep : 0.0f;
         colour_begin[recs[k].colour + 1] = std::uint32_t(k + 1);
     }
     // Colours a body does not use leave gaps: carry the running end forward.
@@ -238,6 +258,30 @@ void World::State::substep(float h, double t_start) {
         timings.collision_ms += ms_since(c1);
     }
 
+    // Permanent deformation from the lengths after the projection; snapped links leave.
+    if (any_plasticity) {
+        if (creep_h != h) {
+            for (std::size_t k = 0; k < links.size(); ++k)
+                links.creep_keep[k] = creep_rate[k] > 0 ? std::exp(-creep_rate[k] * h) : 0.0f;  // 0: instant flow
+            creep_h = h;
+        }
+        broken_scratch.clear();
+        constraints::project_plasticity(x.data(), links, 0, links.size(), broken_scratch);
+        if (!broken_scratch.empty()) {
+            for (std::uint32_t slot : broken_scratch) {
+                // Which body and which of its links this slot holds.
+                const std::uint32_t bi = body_of[links.a[slot]];
+                BodyRec& b = bodies[bi];
+                const auto it = std::find(b.link_slot.begin(), b.link_slot.end(), slot);
+                const auto local = std::uint32_t(it - b.link_slot.begin());
+                b.link_broken[local] = 1;
+                ++b.broken_count;
+                events.push_back({t_start + double(h), {bi, b.generation}, local, LinkEvent::Kind::broke});
+            }
+            rebuild_links();
+        }
+    }
+
     // 3. Velocities from positions, then the contact velocity pass and damping.
     auto t2 = std::chrono::steady_clock::now();
     exec->parallel_for(n, kParticleGrain, [&](std::size_t b, std::size_t e) {
@@ -294,6 +338,14 @@ BodyId World::add_body(const BodySettings& body) {
         fail("body '" + body.name + "': link_colours must have one entry per link");
     for (auto f : body.fixed)
         if (f >= n) fail("body '" + body.name + "': fixed particle " + std::to_string(f) + " out of range");
+    if (body.plastic.enabled &&
+        (!(body.plastic.yield > 0) || !std::isfinite(body.plastic.yield) || !(body.plastic.max >= 0) ||
+         !std::isfinite(body.plastic.max) || !(body.plastic.creep >= 0) || !std::isfinite(body.plastic.creep)))
+        fail("body '" + body.name + "': plasticity needs yield > 0, max >= 0 and creep >= 0");
+    if (!(body.break_strain >= 0) || !std::isfinite(body.break_strain)) fail("body '" + body.name + "': break strain must be >= 0");
+    for (std::size_t k = 0; k < c.links.size(); ++k)
+        if (length(c.positions[c.links[k][0]] - c.positions[c.links[k][1]]) == 0 && (body.plastic.enabled || body.break_strain > 0))
+            fail("body '" + body.name + "': link " + std::to_string(k) + " has zero rest length; strains are undefined");
 
     std::vector<std::uint16_t> colours = c.link_colours.empty() ? cage::colour_links(c.links, n) : c.link_colours;
     if (!c.link_colours.empty()) {
@@ -317,6 +369,7 @@ BodyId World::add_body(const BodySettings& body) {
     rec.first = std::uint32_t(s.x.size());
     rec.count = std::uint32_t(n);
     rec.link_colours = std::move(colours);
+    rec.link_broken.assign(c.links.size(), 0);
     std::vector<bool> pinned(n, false);
     for (auto f : body.fixed) pinned[f] = true;
     for (std::size_t i = 0; i < n; ++i) {
@@ -338,6 +391,7 @@ BodyId World::add_body(const BodySettings& body) {
     s.body_restitution.push_back(body.restitution);
     s.body_damping_factor.push_back(1.0f);
     s.bodies.push_back(std::move(rec));
+    s.any_plasticity = s.any_plasticity || body.plastic.enabled || body.break_strain > 0;
     s.rebuild_links();
     s.contacts.list.reserve(s.x.size());
     s.min_radius = s.bodies.size() == 1 ? body.radius : std::min(s.min_radius, body.radius);
@@ -371,6 +425,7 @@ void World::step(float dt) {
     if (!(dt > 0) || !std::isfinite(dt)) fail("step: dt must be a finite number > 0, got " + std::to_string(dt));
     State& s = *s_;
     s.timings = {};
+    s.events.clear();
     const float h = dt / float(s.settings.substeps);
     for (std::size_t b = 0; b < s.bodies.size(); ++b)
         s.body_damping_factor[b] = std::exp(-s.bodies[b].settings.damping * h);
@@ -467,18 +522,41 @@ std::vector<Vec3> World::velocities(BodyId id) const {
     const auto& b = s_->body(id);
     return {s_->v.begin() + b.first, s_->v.begin() + b.first + b.count};
 }
-std::vector<Link> World::links(BodyId id) const { return s_->body(id).settings.cage.links; }
+std::vector<Link> World::links(BodyId id) const {
+    const auto& b = s_->body(id);
+    std::vector<Link> out;
+    out.reserve(b.link_slot.size() - b.broken_count);
+    for (std::size_t k = 0; k < b.link_slot.size(); ++k)
+        if (!b.link_broken[k]) out.push_back(b.settings.cage.links[k]);
+    return out;
+}
 std::vector<float> World::link_strains(BodyId id) const {
     const auto& b = s_->body(id);
-    std::vector<float> out(b.link_slot.size());
-    for (std::size_t k = 0; k < out.size(); ++k) {
+    std::vector<float> out;
+    out.reserve(b.link_slot.size() - b.broken_count);
+    for (std::size_t k = 0; k < b.link_slot.size(); ++k) {
+        if (b.link_broken[k]) continue;
         std::uint32_t slot = b.link_slot[k];
         float d = s_->links.rest[slot];
         float len = length(diff(s_->x[s_->links.a[slot]], s_->x[s_->links.b[slot]]));
-        out[k] = d > 0 ? (len - d) / d : 0.0f;
+        out.push_back(d > 0 ? (len - d) / d : 0.0f);
     }
     return out;
 }
+std::vector<float> World::link_rest_lengths(BodyId id) const {
+    const auto& b = s_->body(id);
+    std::vector<float> out;
+    for (std::size_t k = 0; k < b.link_slot.size(); ++k)
+        if (!b.link_broken[k]) out.push_back(s_->links.rest[b.link_slot[k]]);
+    return out;
+}
+std::size_t World::broken_link_count(BodyId id) const { return s_->body(id).broken_count; }
+std::size_t World::broken_link_count() const {
+    std::size_t n = 0;
+    for (const auto& b : s_->bodies) n += b.broken_count;
+    return n;
+}
+const std::vector<LinkEvent>& World::events() const { return s_->events; }
 Vec3 World::position(BodyId id, std::uint32_t particle) const {
     const auto& b = s_->body(id);
     if (particle >= b.count) fail("particle index out of range");

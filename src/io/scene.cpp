@@ -410,9 +410,23 @@ void read_body(Reader& r, const json& v, const std::string& ptr, std::size_t ind
     const std::size_t n = b.cage.positions.size();
 
     r.optional(v, ptr, "links", [&](const json& x, const std::string& p) {
-        if (!r.object(x, p, {{"neighbourhood", "pairs", "compliance"},
-                             {{"plastic", "issue 4, plasticity"}, {"break", "issue 4, breaking"}}}))
-            return;
+        if (!r.object(x, p, {{"neighbourhood", "pairs", "compliance", "plastic", "break"}})) return;
+        r.optional(x, p, "plastic", [&](const json& pl, const std::string& q) {
+            if (!r.object(pl, q, {{"yield", "max", "creep"}})) return;
+            b.plastic.enabled = true;
+            r.required(pl, q, "yield", "a yield strain > 0", [&](const json& y, const std::string& yp) {
+                set_float(r, y, yp, b.plastic.yield, "a yield strain > 0 (a relative length change)", positive);
+            });
+            r.optional(pl, q, "max", [&](const json& y, const std::string& yp) {
+                set_float(r, y, yp, b.plastic.max, "a largest plastic strain >= 0", non_negative);
+            });
+            r.optional(pl, q, "creep", [&](const json& y, const std::string& yp) {
+                set_float(r, y, yp, b.plastic.creep, "a creep rate in 1/s >= 0 (0: instant flow)", non_negative);
+            });
+        });
+        r.optional(x, p, "break", [&](const json& y, const std::string& q) {
+            set_float(r, y, q, b.break_strain, "a break strain > 0 (a relative length change)", positive);
+        });
         if (x.contains("neighbourhood") && !is_lattice && !is_mesh_cage && shape_ok)
             r.error(Reader::child(p, "neighbourhood"), "expected \"pairs\": a neighbourhood needs a lattice or mesh_cage shape");
         if (x.contains("neighbourhood") && x.contains("pairs"))
