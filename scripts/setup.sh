@@ -13,6 +13,8 @@ packages=(
   # renderer, `pbdeform render` and the viewer; Mesa's software rasteriser renders headless
   libegl-dev libgl-dev libglfw3-dev libimgui-dev libgl1-mesa-dri libegl-mesa0 libglx-mesa0
   xvfb xauth
+  # the sanitizer build and the fuzzers (libclang-rt-14-dev holds the libFuzzer runtime)
+  clang-14 libclang-rt-14-dev
 )
 
 missing=()

@@ -1,9 +1,30 @@
 #!/usr/bin/env bash
-# Installs what is missing, builds with warnings as errors and runs every test via ctest.
-# Exits non-zero on any failure.
+# Installs what is missing, builds with warnings as errors and runs every test via ctest;
+# then builds the library, the command and the tests again under AddressSanitizer and
+# UndefinedBehaviorSanitizer (leak checking on) in build-asan and runs the tests there.
+# With clang 14 and libFuzzer that build also holds the fuzzers, whose ctests replay their
+# corpora (skipped without them). Exits non-zero on any failure.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup.sh
 scripts/build.sh
 jobs=$(nproc 2>/dev/null || echo 2)
 ctest --test-dir build --output-on-failure -j "$jobs"
+
+# Sanitizers. The renderer and viewer stay out (no tests; the GL drivers are not ours) and
+# install_consumer too (it links a consumer without the sanitizer runtime).
+asan_cxx=g++
+sanitize="-fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer"
+if command -v clang++-14 >/dev/null; then
+  asan_cxx=clang++-14
+  sanitize="$sanitize -fsanitize=fuzzer-no-link"  # coverage for the fuzzers; harmless elsewhere
+fi
+if [ ! -f build-asan/CMakeCache.txt ]; then
+  CXX=$asan_cxx cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DPBDEFORM_BUILD_BENCH=OFF \
+    -DPBDEFORM_BUILD_VIEWER=OFF -DPBDEFORM_BUILD_FUZZERS=ON \
+    -DCMAKE_CXX_FLAGS="$sanitize" -DCMAKE_EXE_LINKER_FLAGS="-fsanitize=address,undefined" >/dev/null
+fi
+cmake --build build-asan -j "$jobs"
+ASAN_OPTIONS=detect_leaks=1:check_initialization_order=1:strict_init_order=1 \
+UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
+  ctest --test-dir build-asan --output-on-failure -j "$jobs" -E '^install_consumer$' -LE asan_slow

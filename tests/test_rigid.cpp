@@ -182,3 +182,33 @@ TEST(Rigid, SpawnTimeKeepsItOutUntilThen) {
     EXPECT_NEAR(w.collider_state(id).position.x, 0.25f, 0.005f);
     EXPECT_NEAR(w.collider_state(id).position.y, 1 - 0.5f * 9.81f * 0.0625f, 0.005f);
 }
+
+TEST(Rigid, StoppingPowerSlabHoldsAFastBall) {
+    // A 1 kg, 5 cm ball at 50 m/s into a rim-pinned slab 10 cm thick with unbreakable links,
+    // 10 substeps. Measured: one sweep per substep holds 20 m/s and leaks at 30; four hold
+    // 70 m/s and leak at 100. The test runs 50 m/s at four iterations.
+    World w({.substeps = 10, .iterations = 4});
+    BodySettings b;
+    b.name = "slab";
+    b.cage = cage::lattice({-0.3f, -0.3f, 0}, {0.3f, 0.3f, 0.1f}, 0.025f, 26);
+    b.mass = 20;
+    b.radius = 0.0125f;
+    b.link_compliance = 1e-5f;
+    for (std::uint32_t i = 0; i < b.cage.positions.size(); ++i) {
+        const Vec3 p = b.cage.positions[i];
+        if (std::fabs(p.x) > 0.29f || std::fabs(p.y) > 0.29f) b.fixed.push_back(i);
+    }
+    auto slab = w.add_body(b);
+    ColliderSettings s = ball({0, 0, -0.3f}, 0.05f, 1, {0, 0, 50});
+    s.shape = Sphere{{0, 0, -0.3f}, 0.05f};
+    auto id = w.add_collider(s);
+    float deepest = -1;
+    for (int f = 0; f < 60; ++f) {
+        w.step(1.0f / 60);
+        deepest = std::max(deepest, w.collider_state(id).position.z);
+    }
+    EXPECT_LT(deepest, 0.1f + 0.05f) << "the ball went through";
+    EXPECT_LT(w.collider_state(id).position.z, 0.0f) << "the ball must end in front of the slab";
+    EXPECT_LT(w.collider_state(id).velocity.z, 0.0f);
+    EXPECT_LT(w.aabb(slab).max.z, 0.11f);
+}

@@ -176,11 +176,16 @@ INSTANTIATE_TEST_SUITE_P(
         BadCase{"plane_zero_normal", R"({ "colliders": [ { "type": "plane", "normal": [0,0,0] } ] })", "/colliders/0/normal", "non-zero"},
         BadCase{"capsule_missing_b", R"({ "colliders": [ { "type": "capsule", "a": [0,0,0], "radius": 0.1 } ] })",
                 "/colliders/0/b", "missing key"},
-        BadCase{"later_tets", body(R"(, "tets": { "model": "volume" })"), "/bodies/0/tets", "not supported yet"},
+        BadCase{"tets_model", body(R"(, "tets": { "model": "rubber" })"), "/bodies/0/tets/model", "\"volume\" or \"neo_hookean\""},
         BadCase{"skin_missing_mesh", body(R"(, "skin": { "mesh": "x.obj" })"), "/bodies/0/skin/mesh", "cannot load 'x.obj': "},
         BadCase{"plastic_no_yield", body(R"(, "links": { "neighbourhood": 6, "plastic": { "max": 0.1 } })"), "/bodies/0/links/plastic/yield", "missing key"},
         BadCase{"break_negative", body(R"(, "links": { "neighbourhood": 6, "break": -0.5 })"), "/bodies/0/links/break", "> 0"},
         BadCase{"later_mesh_collider", R"({ "colliders": [ { "type": "mesh", "mesh": "a.obj" } ] })", "/colliders/0/type", "not supported yet"},
+        BadCase{"spacing_beyond_float", R"({ "bodies": [ { "lattice": { "min": [0,0,0], "max": [0,0,0], "spacing": 1e99 } } ] })",
+                "/bodies/0/lattice/spacing", "within float range"},
+        BadCase{"spacing_below_float", R"({ "bodies": [ { "lattice": { "min": [0,0,0], "max": [0,0,0], "spacing": 1e-99 } } ] })",
+                "/bodies/0/lattice/spacing", "within float range"},
+        BadCase{"control_character_in_key", R"({ "a\u0001\nb": 1 })", "/a\\u0001\\nb", "unknown key"},
         BadCase{"duration_negative", R"({ "duration": -1 })", "/duration", ">= 0"}),
     [](const auto& test_info) { return std::string(test_info.param.name); });
 

@@ -10,15 +10,18 @@
 #include <thread>
 #include <vector>
 
+#include "alloc_counter.h"
 #include "pbdeform/mesh.h"
 #include "pbdeform/rotation.h"
 #include "pbdeform/skin.h"
 
-// Counts heap allocations so a test can check that Skin::update makes none. Replacing the
-// global operator new is program-wide; it only counts and forwards to malloc.
-namespace {
+// Counts heap allocations so a test can check that Skin::update (and World::step, in
+// test_speed.cpp) makes none. Replacing the global operator new is program-wide; it only
+// counts and forwards to malloc. The counter is shared through alloc_counter.h.
+namespace pbdeform_test {
 std::atomic<long> g_allocations{0};
 }
+using pbdeform_test::g_allocations;
 void* operator new(std::size_t size) {
     g_allocations.fetch_add(1, std::memory_order_relaxed);
     if (void* p = std::malloc(size ? size : 1)) return p;

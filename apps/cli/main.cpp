@@ -8,7 +8,9 @@
 #include <fstream>
 #include <iostream>
 #include <memory>
+#include <iterator>
 #include <optional>
+#include <span>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -34,9 +36,13 @@ constexpr int kRunFailure = 1;
 
 const char* kUsage =
     "usage: pbdeform run SCENE.json --out DIR [--duration S] [--threads N] [--obj-every K] [--gltf FILE] [--quiet]\n"
+    "                    [--snapshot-at T FILE] [--restore FILE]\n"
     "         --obj-every K  every K-th frame DIR/frames/NNNNN.obj: skinned meshes, else particles and links\n"
     "         --gltf FILE    a .glb morph-target animation of the skinned meshes (every frame, or\n"
     "                        every K-th with --obj-every K)\n"
+    "         --snapshot-at T FILE  saves the complete state at sim time T (to the nearest frame)\n"
+    "         --restore FILE        starts from a saved state (the same scene): continuing gives\n"
+    "                               the same results, bit for bit, as never having stopped\n"
     "       pbdeform validate SCENE.json\n"
     "       pbdeform render SCENE.json --out DIR [--width W] [--height H] [--every K] [--duration S] [--mp4] [--strip FILE]\n"
     "       pbdeform plot DIR [--out FILE]\n"
@@ -62,6 +68,8 @@ struct RunArgs {
     int obj_every = 0;
     std::string gltf;
     bool quiet = false;
+    std::optional<double> snapshot_at;
+    std::string snapshot_file, restore;
 };
 
 template <class T>
@@ -101,6 +109,18 @@ std::optional<int> parse_run_args(int argc, char** argv, RunArgs& a) {
             auto v = value("--gltf");
             if (!v || v->empty()) return usage_error("--gltf needs a file name");
             a.gltf = *v;
+        } else if (k == "--snapshot-at") {
+            auto t = value("--snapshot-at");
+            auto f = value("--snapshot-at");
+            double d;
+            if (!t || !parse_value(*t, d) || !(d >= 0) || !std::isfinite(d) || !f || f->empty())
+                return usage_error("--snapshot-at needs a sim time in seconds >= 0 and a file name");
+            a.snapshot_at = d;
+            a.snapshot_file = *f;
+        } else if (k == "--restore") {
+            auto v = value("--restore");
+            if (!v || v->empty()) return usage_error("--restore needs a snapshot file");
+            a.restore = *v;
         } else if (k == "--quiet") {
             a.quiet = true;
         } else if (!k.empty() && k[0] == '-') {
@@ -171,8 +191,10 @@ int cmd_validate(int argc, char** argv) {
     if (!world) return kBadInput;
     if (!bind_skins(*scene, *world, argv[2], nullptr)) return kBadInput;
     report_mesh_cages(*scene);
+    for (const auto& w : world->material_warnings(scene->solver.dt)) std::cerr << argv[2] << ": warning: " << w << '\n';
     std::cerr << argv[2] << ": valid: " << world->body_count() << " bodies, " << world->particle_count()
-              << " particles, " << world->link_count() << " links, " << world->collider_count() << " colliders\n";
+              << " particles, " << world->link_count() << " links, " << world->tet_count() << " tets, "
+              << world->collider_count() << " colliders\n";
     return 0;
 }
 
@@ -228,8 +250,38 @@ int cmd_run(int argc, char** argv) {
         exec = make_tbb_executor(threads);
         world.set_executor(exec.get());
     }
+    // Skins bind to the rest state, so before a restore.
     auto bound = bind_skins(*scene, world, a.scene, exec.get());
     if (!bound) return kBadInput;
+    if (!a.restore.empty()) {
+        std::ifstream in(a.restore, std::ios::binary);
+        std::vector<char> bytes{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+        if (!in && !in.eof()) {
+            std::cerr << a.restore << ": cannot read the snapshot\n";
+            return kBadInput;
+        }
+        try {
+            world.restore_snapshot(std::as_bytes(std::span<const char>(bytes)));
+        } catch (const std::invalid_argument& e) {
+            std::cerr << a.restore << ": " << e.what() << " (for " << a.scene << ")\n";
+            return kBadInput;
+        }
+    }
+    // Frames are counted from t = 0, so a restored run picks up where the snapshot was taken.
+    const long start_frame = std::lround(world.time() / double(dt));
+    const long snapshot_frame = a.snapshot_at ? std::lround(*a.snapshot_at / double(dt)) : -1;
+    if (a.snapshot_at && (snapshot_frame < start_frame || snapshot_frame > frames)) {
+        std::cerr << "pbdeform: --snapshot-at " << *a.snapshot_at << ": expected a time within the run ("
+                  << double(start_frame) * double(dt) << " to " << duration << " s)\n";
+        return kBadInput;
+    }
+    auto write_snapshot = [&]() {
+        const std::vector<std::byte> snap = world.save_snapshot();
+        std::ofstream f(a.snapshot_file, std::ios::binary);
+        f.write(reinterpret_cast<const char*>(snap.data()), std::streamsize(snap.size()));
+        if (!f) std::cerr << "pbdeform: --snapshot-at: cannot write " << a.snapshot_file << '\n';
+        return bool(f);
+    };
     std::vector<std::optional<Skin>>& skins = *bound;
     std::vector<const Mesh*> skinned(world.body_count(), nullptr);  // for the OBJ frames
     Mesh gltf_rest;  // the skinned meshes as one, for --gltf
@@ -286,13 +338,14 @@ int cmd_run(int argc, char** argv) {
                 if (sk) frame.insert(frame.end(), sk->positions().begin(), sk->positions().end());
         }
     };
-    output_frame(0);
+    output_frame(start_frame);
+    if (snapshot_frame == start_frame && !write_snapshot()) return kRunFailure;
 
     std::vector<double> wall_ms;
     wall_ms.reserve(std::size_t(std::max(frames, 0L)));
     Progress progress(a.quiet, duration);
     std::optional<NonFinite> bad;
-    for (long f = 1; f <= frames; ++f) {
+    for (long f = start_frame + 1; f <= frames; ++f) {
         auto t0 = std::chrono::steady_clock::now();
         world.step(dt);
         double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
@@ -306,6 +359,7 @@ int cmd_run(int argc, char** argv) {
         output_frame(f);
         progress.update(world.time());
         if ((bad = world.find_non_finite())) break;
+        if (f == snapshot_frame && !write_snapshot()) return kRunFailure;
     }
     progress.update(world.time(), true);
 
@@ -318,7 +372,7 @@ int cmd_run(int argc, char** argv) {
                                     {"max", sorted.empty() ? 0.0 : sorted.back()}};
     summary["particles"] = std::int64_t(world.particle_count());
     summary["links"] = std::int64_t(world.link_count());
-    summary["tets"] = 0;
+    summary["tets"] = std::int64_t(world.tet_count());
     summary["broken_links"] = std::int64_t(world.broken_link_count());
     summary["finite"] = !bad.has_value();
     summary["substeps"] = world.settings().substeps;

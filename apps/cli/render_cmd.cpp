@@ -219,6 +219,7 @@ int cmd_render(int argc, char** argv) {
         if (f % a.every != 0 && f != frames) continue;
         target->bind();
         renderer.add_world(world, view->skins(), options);
+        renderer.add_broken_links(world, view->broken(), options);
         renderer.render(camera, a.width, a.height, options.background);
         if (!image::write_png(frame_path(frames_dir, f), target->read())) {
             std::cerr << "pbdeform: render: cannot write " << frame_path(frames_dir, f).string() << '\n';

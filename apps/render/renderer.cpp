@@ -371,6 +371,21 @@ void Renderer::add_world(const World& world, std::span<const Skin* const> skins,
     }
 }
 
+void Renderer::add_broken_links(const World& world, std::span<const std::pair<std::size_t, Link>> broken,
+                                const DrawOptions& o) {
+    if (!o.broken_links) return;
+    std::size_t cached_body = SIZE_MAX;
+    std::vector<Vec3> x;
+    for (const auto& [body, link] : broken) {
+        if (body >= world.body_count()) continue;
+        if (body != cached_body) x = world.positions(world.body_at(body)), cached_body = body;
+        if (link[0] >= x.size() || link[1] >= x.size()) continue;
+        const Vec3 a = x[link[0]], b = x[link[1]];
+        line(a, a + (b - a) * 0.3f, {20, 20, 20, 255});
+        line(b, b + (a - b) * 0.3f, {20, 20, 20, 255});
+    }
+}
+
 void Renderer::render(const Camera& camera, int width, int height, Rgba bg) {
     glViewport(0, 0, width, height);
     glClearColor(float(bg.r) / 255.0f, float(bg.g) / 255.0f, float(bg.b) / 255.0f, 1.0f);

@@ -6,6 +6,7 @@
 
 #include <cstdint>
 #include <span>
+#include <utility>
 #include <vector>
 
 #include "camera.h"
@@ -23,6 +24,7 @@ struct DrawOptions {
     bool links = true;       // links of bodies drawn without a skin
     bool links_over_skin = false;  // links also where a skin is drawn
     bool strain_colours = true;    // links red stretched, blue compressed, grey at rest
+    bool broken_links = true;      // torn stubs where links broke (add_broken_links)
     float strain_full = 0.05f;     // |strain| drawn in the full colour
     float particle_scale = 0.4f;   // sphere radius / contact radius
     bool colliders = true;
@@ -57,6 +59,11 @@ public:
     // skins[i] (may be shorter than the body count, entries may be null): body i's skin,
     // already updated to the world's current positions.
     void add_world(const World& world, std::span<const Skin* const> skins, const DrawOptions& options);
+
+    // Each broken link (body index, its two particles) as two short dark stubs, one from
+    // each particle toward the other, so a tear shows as a gap.
+    void add_broken_links(const World& world, std::span<const std::pair<std::size_t, Link>> broken,
+                          const DrawOptions& options);
 
     // Draws the queue into the bound framebuffer, viewport (0, 0, width, height).
     void render(const Camera& camera, int width, int height, Rgba background);

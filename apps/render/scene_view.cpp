@@ -25,12 +25,22 @@ SceneView::SceneView(io::Scene scene) : scene_(std::move(scene)), world_(io::mak
 
 void SceneView::reset() {
     world_ = io::make_world(scene_);
+    broken_.clear();
     load_skins();
 }
 
 void SceneView::step(float dt) {
     world_.step(dt);
+    collect_events();
     update_skins();
+}
+
+void SceneView::collect_events() {
+    for (const LinkEvent& e : world_.events()) {
+        if (e.kind != LinkEvent::Kind::broke) continue;
+        for (std::size_t i = 0; i < world_.body_count(); ++i)
+            if (world_.body_at(i) == e.body) broken_.push_back({i, world_.body_settings(e.body).cage.links.at(e.link)});
+    }
 }
 
 void SceneView::update_skins() {

@@ -5,6 +5,7 @@
 
 #include <filesystem>
 #include <memory>
+#include <utility>
 #include <vector>
 
 #include "pbdeform/scene.h"
@@ -24,12 +25,17 @@ public:
     void step(float dt);
     // Call after changing particles directly (World::set_position) so skins follow.
     void update_skins();
+    // Call after a World::step made outside step() (step() does it), to keep broken().
+    void collect_events();
 
     const io::Scene& scene() const { return scene_; }
     World& world() { return world_; }
     const World& world() const { return world_; }
     // One entry per body, null where the body has no skin.
     const std::vector<const Skin*>& skins() const { return skin_ptrs_; }
+    // Links broken since the start or the last reset: (body index, the two particles).
+    using BrokenLink = std::pair<std::size_t, Link>;
+    const std::vector<BrokenLink>& broken() const { return broken_; }
     // Keeps skins() as long as the body list; call after World::add_body.
     void bodies_added();
 
@@ -40,6 +46,7 @@ private:
     World world_;
     std::vector<std::unique_ptr<Skin>> skins_;
     std::vector<const Skin*> skin_ptrs_;
+    std::vector<BrokenLink> broken_;
 };
 
 }  // namespace pbdeform::render

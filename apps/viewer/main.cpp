@@ -220,6 +220,7 @@ struct Viewer {
                 const Vec3 p = world.position(grab->body, grab->particle);
                 world.set_position(grab->body, grab->particle, p + (grab->target - p) * 0.3f, true);
                 world.step(dt / float(n));
+                view->collect_events();
                 const StepTimings& t = world.last_step_timings();
                 timings.constraints_ms += t.constraints_ms;
                 timings.collision_ms += t.collision_ms;
@@ -273,6 +274,8 @@ struct Viewer {
             ImGui::Checkbox("links by strain", &options.strain_colours);
             ImGui::SameLine();
             ImGui::Checkbox("links over skin", &options.links_over_skin);
+            ImGui::Checkbox("broken links", &options.broken_links);
+            ImGui::SameLine();
             ImGui::Checkbox("colliders", &options.colliders);
             ImGui::SameLine();
             ImGui::Checkbox("grid", &options.grid);
@@ -378,6 +381,7 @@ int main(int argc, char** argv) {
             v.panel(aspect);
 
             renderer.add_world(v.view->world(), v.view->skins(), v.options);
+            renderer.add_broken_links(v.view->world(), v.view->broken(), v.options);
             if (v.grab) {
                 const Vec3 p = v.view->world().position(v.grab->body, v.grab->particle);
                 renderer.line(p, v.grab->target, {250, 200, 0, 255});

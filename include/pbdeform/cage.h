@@ -18,6 +18,17 @@ Cage lattice(Vec3 min, Vec3 max, float spacing, int neighbourhood = 26);
 // Grid counts for a lattice without building it (throws like lattice()).
 std::array<std::int64_t, 3> lattice_counts(Vec3 min, Vec3 max, float spacing);
 
+// The cells of a lattice with these grid counts split into 5 tetrahedra each, alternating
+// with the cell's parity so neighbouring cells share their face diagonals (a conforming mesh);
+// every tet has positive volume on a lattice (indices as cage::lattice numbers its points).
+// Throws std::invalid_argument when a count is negative or the grid exceeds 2^24 points.
+std::vector<Tet> lattice_tets(std::array<int, 3> dims);
+
+// Particle masses lumped by tet volume: each tet gives a quarter of its share of total_mass
+// to each of its corners; a particle in no tet gets nothing (so give every particle a tet).
+// Throws std::invalid_argument when an index is out of range or the tets have no volume.
+std::vector<float> lumped_masses(const std::vector<Vec3>& positions, const std::vector<Tet>& tets, float total_mass);
+
 // Greedy colouring of links (links of one colour share no particle), in link order.
 std::vector<std::uint16_t> colour_links(const std::vector<Link>& links, std::size_t particle_count);
 
@@ -47,6 +58,7 @@ struct MeshCage {
 // is kept. Throws std::invalid_argument: a bad spacing or neighbourhood, a mesh without
 // triangles or with an index out of range, a non-finite vertex, more than 2^24 grid
 // points, or no grid point inside the mesh (a mesh too thin for the spacing).
-MeshCage from_mesh(const Mesh& mesh, float spacing, int neighbourhood = 26);
+// With `tets`, every grid cell whose 8 corners are all kept is split as lattice_tets does.
+MeshCage from_mesh(const Mesh& mesh, float spacing, int neighbourhood = 26, bool tets = false);
 
 }  // namespace pbdeform::cage

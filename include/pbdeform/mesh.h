@@ -35,6 +35,10 @@ public:
 // to the OBJ convention (v up). Throws MeshError: missing file, parse error, no triangles,
 // index out of range, non-finite coordinate, unsupported extension.
 Mesh load_mesh(const std::filesystem::path& path);
+// load_mesh on bytes in memory: format is the extension (".obj", ".gltf" or ".glb", any
+// case), label names the source in errors; a .gltf's external buffers are looked up in
+// label's folder. load_mesh reads the file and calls this.
+Mesh load_mesh_from_memory(std::string_view data, std::string_view format, const std::filesystem::path& label);
 
 // Area-weighted vertex normals. Vertices at the same position (uv seams) share one normal,
 // so seams do not show in the shading; a vertex in no triangle of non-zero area gets +y.

@@ -1,6 +1,7 @@
 // Scene files (../shared/scene-format.md): JSON -> validated settings -> a World.
 #pragma once
 
+#include <cstdint>
 #include <filesystem>
 #include <optional>
 #include <string>
@@ -63,10 +64,16 @@ struct SceneResult {
     bool ok() const { return scene.has_value(); }
 };
 
+// How large a scene may be. The default is the contract's; a fuzzer or a game that loads
+// scenes from players lowers it to bound the memory and time a scene can ask for.
+struct SceneLimits {
+    std::int64_t max_particles = std::int64_t(1) << 24;  // per lattice, per body and in all
+};
+
 SceneResult load_scene(const std::filesystem::path& file);
 // file_label names the source in errors; base_dir resolves relative paths inside the scene.
 SceneResult parse_scene(std::string_view json_text, const std::string& file_label,
-                        const std::filesystem::path& base_dir = {});
+                        const std::filesystem::path& base_dir = {}, const SceneLimits& limits = {});
 
 // Builds the World a scene describes (bodies and colliders in scene order).
 World make_world(const Scene& scene);

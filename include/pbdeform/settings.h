@@ -30,6 +30,8 @@ struct WorldSettings {
 };
 
 using Link = std::array<std::uint32_t, 2>;
+// Four particle indices; any order (the World orients each tet by its rest volume).
+using Tet = std::array<std::uint32_t, 4>;
 
 // The particle graph of a body: rest positions, masses and links. Built by cage::lattice,
 // from a scene's "particles", or by hand. link_colours is optional: links of one colour
@@ -40,6 +42,7 @@ struct Cage {
     std::vector<Link> links;
     std::vector<std::uint16_t> link_colours;
     std::array<int, 3> lattice_dims{0, 0, 0};  // grid counts when built on a lattice
+    std::vector<Tet> tets;  // used when BodySettings::tets.model is not none (cage::lattice_tets)
 };
 
 // Permanent deformation of links, node/beam style (DESIGN.md "Permanent deformation"). All
@@ -54,6 +57,42 @@ struct LinkPlasticity {
     float creep = 0;  // 1/s; 0: instant
 };
 
+// Tetrahedral material (DESIGN.md "XPBD projection"). volume: C = 6 (V - V0) with
+// `compliance` (m^5/N; 0: incompressible). neo_hookean: Macklin & Müller 2021 from Young's
+// modulus (Pa) and Poisson's ratio, the deviatoric and hydrostatic constraints solved together
+// per tet, the Lamé constants corrected so small strains follow E and nu. The density is the
+// body's mass over its tets' volume, its particle masses as the cage gives them (evenly spread
+// by default; cage::lumped_masses gives the FEM lumping by tet volume, which makes boundary
+// particles light: up to 24 times lighter at a lattice corner, and as much less stable).
+// Plasticity (neo_hookean only): beyond `yield` (Frobenius norm of the elastic stretch minus I)
+// the rest shape flows, volume-preserving, so the elastic strain returns to yield: at once
+// with creep 0, else 1 - exp(-creep h) of the excess per substep; the plastic strain
+// (Frobenius norm of Fp - I) never passes `max`.
+struct TetMaterial {
+    enum class Model : std::uint8_t { none, volume, neo_hookean };
+    Model model = Model::none;
+    float compliance = 0;         // volume model
+    float youngs_modulus = 1e6f;  // neo_hookean, Pa, > 0
+    float poisson = 0.3f;         // neo_hookean, [0, 0.5)
+    LinkPlasticity plastic;       // the same fields, strains of the tet's stretch
+};
+
+// Shape matching (Müller et al. 2005): clusters pulled toward their best rigid fit. Clusters
+// are the particles in axis-aligned blocks of `cluster_size` metres from the body's lowest
+// corner, each block closed so neighbours share their boundary particles (0: one cluster,
+// the whole body). `stiffness` in [0, 1]: the fraction of the way to the goal a 60 Hz step
+// with one substep would go; smaller substeps go the fraction that keeps the same pull per
+// second (an implicit spring of fixed frequency), 1 is rigid at every substep count.
+// Plasticity (Müller 2005, with the link semantics): where the elastic strain R^T A - I
+// passes `yield` (Frobenius), the excess flows into the plastic strain S_p (at once, or at
+// `creep` per second), |S_p| <= max, and the rest shape becomes (I + S_p) q, volume-normalised.
+struct ShapeMatchingSettings {
+    bool enabled = false;
+    float stiffness = 1.0f;
+    float cluster_size = 0;  // m; 0: the whole body
+    LinkPlasticity plastic;
+};
+
 struct BodySettings {
     std::string name;
     Cage cage;
@@ -65,9 +104,15 @@ struct BodySettings {
     float damping = 0.0f;            // 1/s: velocities decay like exp(-damping t)
     float link_compliance = 0.0f;    // m/N, 0 = rigid links
     LinkPlasticity plastic;
+    // Particle-particle contacts: with other bodies (on by default) and within this body
+    // (self-collision; linked pairs and pairs closer than their radii at rest are skipped).
+    bool collide_with_bodies = true;
+    bool self_collision = false;
     float break_strain = 0;          // a link snaps when stretched past this strain (against
                                      // its original length); 0: unbreakable
     std::vector<std::uint32_t> fixed;  // pinned particle indices (inverse mass 0)
+    TetMaterial tets;                  // with cage.tets
+    ShapeMatchingSettings shape_matching;
 };
 
 // Collider shapes, in world space at creation.

@@ -3,8 +3,11 @@
 // the internal constraints in a colour order reshuffled from the seed, contacts, pins last,
 // then velocities from positions and a velocity pass for friction and restitution.
 //
-// Error policy: every misuse (a null, stale or foreign id, dt <= 0 or not finite, an
-// out-of-range setting) throws std::invalid_argument and leaves the World unchanged.
+// Error policy: every misuse (a null, stale or foreign id, an out-of-range index, dt <= 0 or
+// not finite, a NaN input, an out-of-range setting, a snapshot that does not fit) throws
+// std::invalid_argument and leaves the World unchanged. Changing the World while it steps
+// (add_body, add_collider, set_*, restore_snapshot or step from inside a TaskExecutor
+// callback) throws std::logic_error and leaves the running step unharmed.
 #pragma once
 
 #include <cstddef>
@@ -81,6 +84,12 @@ public:
     std::size_t collider_count() const;
     std::size_t particle_count() const;
     std::size_t link_count() const;
+    std::size_t tet_count() const;
+    std::size_t tet_count(BodyId id) const;
+    // One line per body whose material is outside the regime the solver handles at this
+    // frame length (dt split into settings().substeps): Neo-Hookean tets whose stability
+    // ratio mu h^2 / (rho s^2) passes 0.2 (DESIGN.md). Empty when all is well.
+    std::vector<std::string> material_warnings(float dt) const;
     BodyId body_at(std::size_t i) const;
     ColliderId collider_at(std::size_t i) const;
     const BodySettings& body_settings(BodyId id) const;
@@ -114,6 +123,16 @@ public:
 
     // Moves a particle (e.g. a user drag); keeps its velocity unless reset_velocity.
     void set_position(BodyId id, std::uint32_t particle, Vec3 p, bool reset_velocity = true);
+
+    // The complete runtime state (particles, link rest lengths and breaks, colour order,
+    // contact memory, rigid bodies, events, time) as bytes: restoring it into a World built
+    // the same way (same bodies and colliders, in the same order) and stepping on gives
+    // bit-identical results to never having stopped. Settings are not saved beyond
+    // substeps and iterations; the World must be made from the same scene.
+    std::vector<std::byte> save_snapshot() const;
+    // Throws std::invalid_argument, the World untouched, when the bytes are not a snapshot of
+    // this build's format, are damaged, or do not fit (particle, link or collider counts).
+    void restore_snapshot(std::span<const std::byte> snapshot);
 
     struct State;
 

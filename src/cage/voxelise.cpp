@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "pbdeform/cage.h"
+#include "cage/cell_tets.h"
 #include "cage/neighbours.h"
 
 namespace pbdeform::cage {
@@ -302,7 +303,7 @@ std::string metres(double v) {
 
 }  // namespace
 
-MeshCage from_mesh(const Mesh& mesh, float spacing, int neighbourhood) {
+MeshCage from_mesh(const Mesh& mesh, float spacing, int neighbourhood, bool tets) {
     if (!(spacing > 0) || !std::isfinite(spacing)) invalid("spacing must be a finite number > 0");
     if (neighbourhood != 0 && neighbourhood != 6 && neighbourhood != 18 && neighbourhood != 26)
         invalid("neighbourhood must be 6, 18 or 26, got " + std::to_string(neighbourhood));
@@ -387,6 +388,23 @@ MeshCage from_mesh(const Mesh& mesh, float spacing, int neighbourhood) {
                     }
         }
     }
+    if (tets)
+        for (int iz = 0; iz + 1 < nz; ++iz)
+            for (int iy = 0; iy + 1 < ny; ++iy)
+                for (int ix = 0; ix + 1 < nx; ++ix) {
+                    std::array<std::int32_t, 8> corner{};
+                    bool whole = true;
+                    for (int k = 0; k < 8; ++k) {
+                        corner[std::size_t(k)] = slot[std::size_t(ix + (k & 1)) +
+                                                      std::size_t(nx) * (std::size_t(iy + ((k >> 1) & 1)) +
+                                                                         std::size_t(ny) * std::size_t(iz + (k >> 2)))];
+                        whole = whole && corner[std::size_t(k)] >= 0;
+                    }
+                    if (!whole) continue;
+                    for (const auto& t : detail::kCellTets[std::size_t((ix + iy + iz) & 1)])
+                        c.tets.push_back({std::uint32_t(corner[t[0]]), std::uint32_t(corner[t[1]]),
+                                          std::uint32_t(corner[t[2]]), std::uint32_t(corner[t[3]])});
+                }
     if (c.positions.size() == report.grid_points) c.lattice_dims = {nx, ny, nz};
     report.particles = c.positions.size();
     report.links = c.links.size();

@@ -45,6 +45,17 @@ void solve_contacts(P4* x, const P4* x_prev, const Vec3* v, const ParticleMateri
             Vec3 pos = xyz(p);
             if (!may_touch(c, pos, r)) continue;
             SurfacePoint s = closest_surface(c, pos);
+            if (s.distance < 0 && c.type != ShapeType::plane) {
+                // The centre is inside: leave through the face it came in by, found from where
+                // it was at the substep's start. The nearest face sends a particle pressed past
+                // a thin wall's mid-plane out of the far side (bodies squeezed through walls).
+                const Vec3 from = xyz(x_prev[i]);
+                const SurfacePoint entry = closest_surface(c, from);
+                if (entry.distance >= 0) {
+                    const Vec3 surface = from - entry.normal * entry.distance;
+                    s = {dot(pos - surface, entry.normal), entry.normal};
+                }
+            }
             float depth = r - s.distance;
             if (!(depth > 0)) continue;
             const std::uint32_t body = mat.body[i];

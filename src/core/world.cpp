@@ -10,10 +10,12 @@
 
 #include "collision/colliders.h"
 #include "collision/contacts.h"
+#include "collision/particle_pairs.h"
 #include "collision/rigid.h"
 #include "constraints/links.h"
 #include "constraints/pins.h"
 #include "core/particles.h"
+#include "core/world_state.h"
 #include "pbdeform/cage.h"
 
 namespace pbdeform {
@@ -35,86 +37,30 @@ double ms_since(std::chrono::steady_clock::time_point t0) {
 }
 
 constexpr std::size_t kParticleGrain = 1024;
-constexpr std::size_t kLinkGrain = 512;
 
 }  // namespace
 
-struct World::State {
-    WorldSettings settings;
-    SerialExecutor serial;
-    TaskExecutor* exec = &serial;
-    double time = 0;
-    std::uint64_t substep_counter = 0;
-
-    // Particles, all bodies in one store; a body owns a contiguous range.
-    std::vector<P4> x, x_prev;
-    std::vector<Vec3> v;
-    std::vector<float> mass, radius;
-    std::vector<std::uint32_t> body_of;
-
-    // Links of every body, sorted by colour; a colour's range is contiguous.
-    constraints::LinkArrays links;
-    std::vector<std::uint32_t> colour_begin;  // colour c: [colour_begin[c], colour_begin[c+1])
-    std::vector<std::uint32_t> colour_order;  // scratch for the per-substep shuffle
-    std::uint64_t colour_order_seeded = UINT64_MAX;  // which order colour_order holds
-    std::uint64_t substep_counter_seed_key() const {
-        return settings.sweep == Sweep::symmetric ? colour_order.size() : substep_counter;
-    }
-
-    constraints::PinArrays pins;
-
-    // Permanent deformation: creep rates per link slot and exp(-rate h) cached for one h.
-    bool any_plasticity = false;
-    std::vector<float> creep_rate;
-    float creep_h = -1;
-    std::vector<std::uint32_t> broken_scratch;
-    std::vector<LinkEvent> events;
-
-    struct BodyRec {
-        BodySettings settings;
-        std::uint32_t first = 0, count = 0;
-        std::uint32_t generation = 1;
-        float mass = 0;
-        std::vector<std::uint16_t> link_colours;  // body-local link -> colour
-        std::vector<std::uint32_t> link_slot;     // body-local link -> index in `links`, UINT32_MAX: broken
-        std::vector<std::uint8_t> link_broken;    // body-local link -> snapped
-        std::uint32_t broken_count = 0;
-    };
-    std::vector<BodyRec> bodies;
-    std::vector<float> body_friction, body_restitution, body_damping_factor;
-
-    // Colliders in creation order; each is fixed (in `fixed`) or moving (in `rigids`).
-    std::vector<ColliderSettings> collider_settings;
-    struct ColliderSlot {
-        bool rigid;
-        std::uint32_t index;
-    };
-    std::vector<ColliderSlot> collider_slot;
-    std::vector<std::uint32_t> collider_generation;
-    std::vector<collision::ColliderRt> fixed;
-    std::vector<collision::Rigid> rigids;
-    collision::ContactBuffer contacts;
-    std::vector<collision::RigidContact> rigid_contacts;
-    collision::ParticleRigidScratch rigid_scratch;
-    float min_radius = 0;  // smallest particle radius, for marching fast rigid bodies
-
-    StepTimings timings;
-
-    const BodyRec& body(BodyId id) const {
-        if (id.is_null() || id.index >= bodies.size() || bodies[id.index].generation != id.generation)
-            fail("invalid body id");
-        return bodies[id.index];
-    }
-
-    std::size_t collider(ColliderId id) const {
-        if (id.is_null() || id.index >= collider_settings.size() || collider_generation[id.index] != id.generation)
-            fail("invalid collider id");
-        return id.index;
-    }
-
-    void rebuild_links();
-    void substep(float h, double t_start);
-};
+void World::State::rebuild_adjacency() {
+    const std::size_t n = x.size();
+    std::vector<std::uint32_t> degree(n + 1, 0);
+    for (const auto& b : bodies)
+        for (const Link& l : b.settings.cage.links) ++degree[b.first + l[0] + 1], ++degree[b.first + l[1] + 1];
+    adj_begin.assign(n + 1, 0);
+    for (std::size_t i = 0; i < n; ++i) adj_begin[i + 1] = adj_begin[i] + degree[i + 1];
+    adj.assign(adj_begin.back(), 0);
+    std::vector<std::uint32_t> fill(adj_begin.begin(), adj_begin.end() - 1);
+    for (const auto& b : bodies)
+        for (const Link& l : b.settings.cage.links) {
+            const std::uint32_t u = b.first + l[0], w = b.first + l[1];
+            adj[fill[u]++] = w;
+            adj[fill[w]++] = u;
+        }
+    for (std::size_t i = 0; i < n; ++i) std::sort(adj.begin() + adj_begin[i], adj.begin() + adj_begin[i + 1]);
+    std::size_t colliding = 0;
+    bool self = false;
+    for (std::size_t bi = 0; bi < bodies.size(); ++bi) colliding += body_collide[bi], self = self || body_self_collide[bi];
+    any_pairs = self || colliding > 1;
+}
 
 // Lays every body's links out by colour. Bodies never share particles, so colour c of one
 // body and colour c of another can run in the same parallel batch.
@@ -179,18 +125,24 @@ void World::State::substep(float h, double t_start) {
     const double hd = h, inv_hd = 1.0 / hd;
     auto t0 = std::chrono::steady_clock::now();
 
-    // 1. Predict (position Verlet with the velocity kept explicitly).
-    exec->parallel_for(n, kParticleGrain, [&](std::size_t b, std::size_t e) {
+    // 1. Predict (position Verlet with the velocity kept explicitly). The callback captures
+    // two pointers so its std::function holds it in place: a bigger capture is a heap
+    // allocation every substep.
+    const struct {
+        Vec3 dv;
+        double hd;
+    } pr{g * h, hd};
+    exec->parallel_for(n, kParticleGrain, [this, &pr](std::size_t b, std::size_t e) {
         for (std::size_t i = b; i < e; ++i) {
             x_prev[i] = x[i];
             if (x[i].w == 0) {
                 v[i] = {};
                 continue;
             }
-            v[i] += g * h;
+            v[i] += pr.dv;
             // In double, so (x - x_prev) / h gives v back to 1e-16: a float product here
             // scaled every velocity by fl(h) fl(1/h) != 1 each substep, a drift of 1e-4 a second.
-            x[i].x += double(v[i].x) * hd, x[i].y += double(v[i].y) * hd, x[i].z += double(v[i].z) * hd;
+            x[i].x += double(v[i].x) * pr.hd, x[i].y += double(v[i].y) * pr.hd, x[i].z += double(v[i].z) * pr.hd;
         }
     });
     for (auto& b : rigids) {
@@ -229,24 +181,28 @@ void World::State::substep(float h, double t_start) {
     }
     const bool with_lambda = settings.iterations > 1;
     if (with_lambda) std::fill(links.lambda.begin(), links.lambda.end(), 0.0f);
+    if (!materials.empty()) materials.begin_substep(settings.seed, substep_counter, symmetric, with_lambda);
 
     collision::ParticleMaterial mat{radius.data(), body_of.data(), body_friction.data(), body_restitution.data()};
     contacts.begin_substep(n);
     rigid_contacts.clear();
     for (int it = 0; it < settings.iterations; ++it) {
         auto c0 = std::chrono::steady_clock::now();
-        auto sweep_colour = [&](std::uint32_t c) {
-            const std::size_t b = colour_begin[c], e = colour_begin[c + 1];
-            if (b == e) return;
-            exec->parallel_for(e - b, kLinkGrain, [&](std::size_t lb, std::size_t le) {
-                constraints::project_links(x.data(), links, inv_h2, b + lb, b + le, with_lambda);
-            });
+        // All colours in one parallel region (constraints::sweep_links), not a fork per colour.
+        const auto sweep = [&](bool reverse) {
+            constraints::sweep_links(*exec, x.data(), links, inv_h2, colour_begin.data(), colour_order.data(),
+                                     colour_order.size(), reverse, with_lambda);
         };
-        for (std::uint32_t c : colour_order) sweep_colour(c);
-        if (symmetric)
-            for (auto c = colour_order.rbegin(); c != colour_order.rend(); ++c) sweep_colour(*c);
+        sweep(false);
+        // Tets and shape matching after the links; a symmetric sweep mirrors the whole pass.
+        if (!materials.empty()) materials.project(x.data(), *exec, h, with_lambda, false);
+        if (symmetric) {
+            if (!materials.empty()) materials.project(x.data(), *exec, h, with_lambda, true);
+            sweep(true);
+        }
         auto c1 = std::chrono::steady_clock::now();
         timings.constraints_ms += std::chrono::duration<double, std::milli>(c1 - c0).count();
+        if (any_pairs) pairs.solve(x.data(), x_prev.data(), radius.data(), mat);
         if (!fixed.empty())
             collision::solve_contacts(x.data(), x_prev.data(), v.data(), mat, fixed, 0, n, contacts, it == 0);
         for (std::uint32_t r = 0; r < rigids.size(); ++r) {
@@ -282,6 +238,8 @@ void World::State::substep(float h, double t_start) {
         }
     }
 
+    if (!materials.empty()) materials.after_substep(x.data(), *exec, h);
+
     // 3. Velocities from positions, then the contact velocity pass and damping.
     auto t2 = std::chrono::steady_clock::now();
     exec->parallel_for(n, kParticleGrain, [&](std::size_t b, std::size_t e) {
@@ -310,6 +268,7 @@ World::World(World&&) noexcept = default;
 World& World::operator=(World&&) noexcept = default;
 
 BodyId World::add_body(const BodySettings& body) {
+    s_->not_while_stepping("add_body");
     const Cage& c = body.cage;
     const std::size_t n = c.positions.size();
     if (n == 0) fail("body '" + body.name + "' has no particles");
@@ -361,6 +320,8 @@ BodyId World::add_body(const BodySettings& body) {
             }
     }
 
+    MaterialState::validate(body);
+
     // All checks passed: from here on nothing throws but allocation.
     State& s = *s_;
     const auto index = std::uint32_t(s.bodies.size());
@@ -387,18 +348,24 @@ BodyId World::add_body(const BodySettings& body) {
             s.pins.target.push_back(p);
         }
     }
+    for (std::size_t i = 0; i < n; ++i) s.rest_position.push_back(c.positions[i]);
+    s.body_self_collide.push_back(body.self_collision ? 1 : 0);
+    s.body_collide.push_back(body.collide_with_bodies || body.self_collision ? 1 : 0);
     s.body_friction.push_back(body.friction);
     s.body_restitution.push_back(body.restitution);
     s.body_damping_factor.push_back(1.0f);
     s.bodies.push_back(std::move(rec));
     s.any_plasticity = s.any_plasticity || body.plastic.enabled || body.break_strain > 0;
     s.rebuild_links();
+    s.rebuild_adjacency();
+    s.materials.add_body(body, s.bodies.back().first, {s.mass.end() - std::ptrdiff_t(n), s.mass.end()}, s.x.size());
     s.contacts.list.reserve(s.x.size());
     s.min_radius = s.bodies.size() == 1 ? body.radius : std::min(s.min_radius, body.radius);
     return {index, s.bodies.back().generation};
 }
 
 ColliderId World::add_collider(const ColliderSettings& collider) {
+    s_->not_while_stepping("add_collider");
     if (const char* why = collision::validate_shape(collider.shape)) fail(why);
     if (!(collider.friction >= 0) || !std::isfinite(collider.friction)) fail("collider friction must be >= 0");
     if (!(collider.restitution >= 0 && collider.restitution <= 1)) fail("collider restitution must be in [0, 1]");
@@ -422,23 +389,45 @@ ColliderId World::add_collider(const ColliderSettings& collider) {
 }
 
 void World::step(float dt) {
+    s_->not_while_stepping("step");
     if (!(dt > 0) || !std::isfinite(dt)) fail("step: dt must be a finite number > 0, got " + std::to_string(dt));
     State& s = *s_;
+    struct Stepping {  // cleared however step() ends
+        bool& flag;
+        explicit Stepping(bool& f) : flag(f) { flag = true; }
+        ~Stepping() { flag = false; }
+    } stepping{s.stepping};
     s.timings = {};
     s.events.clear();
     const float h = dt / float(s.settings.substeps);
     for (std::size_t b = 0; b < s.bodies.size(); ++b)
         s.body_damping_factor[b] = std::exp(-s.bodies[b].settings.damping * h);
+    if (s.any_pairs) {
+        // Candidate pairs for the whole step, with a margin for how far particles can close
+        // in during it (capped: faster particles than that may pass each other).
+        float vmax = 0;
+        for (const Vec3& u : s.v) vmax = std::max(vmax, length2(u));
+        float margin = std::sqrt(vmax) * dt + 0.5f * length(s.settings.gravity) * dt * dt;
+        margin = std::min(margin, 4 * std::max(s.min_radius, 1e-3f));
+        collision::PairFilter f{s.body_of.data(), s.body_self_collide.data(), s.body_collide.data(),
+                                s.adj_begin.data(), s.adj.data(), s.rest_position.data()};
+        s.pairs.find(s.x.data(), s.radius.data(), s.x.size(), f, margin);
+    }
     for (int i = 0; i < s.settings.substeps; ++i) s.substep(h, s.time + double(h) * i);
     s.time += double(dt);
 }
 
-void World::set_executor(TaskExecutor* executor) { s_->exec = executor ? executor : &s_->serial; }
+void World::set_executor(TaskExecutor* executor) {
+    s_->not_while_stepping("set_executor");
+    s_->exec = executor ? executor : &s_->serial;
+}
 void World::set_substeps(int substeps) {
+    s_->not_while_stepping("set_substeps");
     if (substeps < 1) fail("substeps must be >= 1");
     s_->settings.substeps = substeps;
 }
 void World::set_iterations(int iterations) {
+    s_->not_while_stepping("set_iterations");
     if (iterations < 1) fail("iterations must be >= 1");
     s_->settings.iterations = iterations;
 }
@@ -448,6 +437,18 @@ std::size_t World::body_count() const { return s_->bodies.size(); }
 std::size_t World::collider_count() const { return s_->collider_settings.size(); }
 std::size_t World::particle_count() const { return s_->x.size(); }
 std::size_t World::link_count() const { return s_->links.size(); }
+std::size_t World::tet_count() const { return s_->materials.tets.size(); }
+std::size_t World::tet_count(BodyId id) const {
+    s_->body(id);  // validates the id
+    return s_->materials.bodies[id.index].tets.size();
+}
+std::vector<std::string> World::material_warnings(float dt) const {
+    if (!(dt > 0) || !std::isfinite(dt)) fail("material_warnings: dt must be a finite number > 0");
+    std::vector<std::string> names;
+    std::vector<float> masses;
+    for (const auto& b : s_->bodies) names.push_back(b.settings.name), masses.push_back(b.mass);
+    return s_->materials.warnings(names, masses, dt / float(s_->settings.substeps));
+}
 
 BodyId World::body_at(std::size_t i) const {
     if (i >= s_->bodies.size()) fail("body index out of range");
@@ -624,6 +625,7 @@ std::optional<NonFinite> World::find_non_finite() const {
 const StepTimings& World::last_step_timings() const { return s_->timings; }
 
 void World::set_position(BodyId id, std::uint32_t particle, Vec3 p, bool reset_velocity) {
+    s_->not_while_stepping("set_position");
     const auto& b = s_->body(id);
     if (particle >= b.count) fail("particle index out of range");
     if (!is_finite(p)) fail("set_position: position must be finite");

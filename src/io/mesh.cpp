@@ -7,6 +7,7 @@
 #include <cstring>
 #include <fstream>
 #include <iomanip>
+#include <iterator>
 #include <limits>
 #include <map>
 #include <ostream>
@@ -14,6 +15,9 @@
 
 // The two loaders are compiled here, once. Their code is not ours to keep warning-free.
 #pragma GCC diagnostic push
+#if defined(__clang__)
+#pragma clang diagnostic ignored "-Wunknown-warning-option"  // the GCC-only names below
+#endif
 #pragma GCC diagnostic ignored "-Wall"
 #pragma GCC diagnostic ignored "-Wextra"
 #pragma GCC diagnostic ignored "-Wpedantic"
@@ -57,11 +61,19 @@ void validate(const std::filesystem::path& path, const Mesh& mesh) {
         if (!std::isfinite(mesh.uvs[i])) fail(path, "non-finite uv at vertex " + std::to_string(i / 2));
 }
 
+// The unit vector along (x, y, z), in double so that float coordinates of any finite size
+// neither overflow (1e20 squared is inf in float) nor underflow; zero when there is none.
+Vec3 unit_or_zero(double x, double y, double z) {
+    const double l = std::sqrt(x * x + y * y + z * z);
+    if (!(l > 0) || !std::isfinite(l)) return {};
+    return {static_cast<float>(x / l), static_cast<float>(y / l), static_cast<float>(z / l)};
+}
+
 // Normals as loaded may be unnormalised; a zero one is recomputed with the rest.
 bool normalise_normals(Mesh& mesh) {
     bool all_good = true;
     for (Vec3& n : mesh.normals) {
-        n = normalize(n);
+        n = unit_or_zero(n.x, n.y, n.z);
         all_good = all_good && n != Vec3{};
     }
     return all_good;
@@ -76,12 +88,13 @@ struct TripleHash {
     }
 };
 
-Mesh load_obj(const std::filesystem::path& path) {
+Mesh load_obj(const std::filesystem::path& path, const std::string& text) {
     tinyobj::ObjReaderConfig config;
     config.triangulate = true;
     config.vertex_color = false;
     tinyobj::ObjReader reader;
-    if (!reader.ParseFromFile(path.string(), config)) {
+    // Materials are not used: no .mtl is read.
+    if (!reader.ParseFromString(text, std::string(), config)) {
         std::string err = reader.Error();
         while (!err.empty() && (err.back() == '\n' || err.back() == '\r')) err.pop_back();
         fail(path, "parse error: " + (err.empty() ? std::string("unreadable OBJ") : err));
@@ -254,9 +267,15 @@ AccessorView view_of(const std::filesystem::path& path, const tinygltf::Model& m
     v.component_type = acc.componentType;
     v.components = components;
     v.normalized = acc.normalized;
-    const std::size_t span = v.count ? v.stride * (v.count - 1) + element : 0;
-    if (acc.byteOffset + span > bv.byteLength || bv.byteOffset + bv.byteLength > buffer.data.size())
-        fail(path, what + ": accessor runs past the end of its buffer");
+    // Written so nothing overflows: count, offsets and lengths come from the file, and a
+    // huge count made stride * (count - 1) wrap around and pass the check.
+    const std::size_t size = buffer.data.size();
+    bool fits = bv.byteOffset <= size && bv.byteLength <= size - bv.byteOffset && acc.byteOffset <= bv.byteLength;
+    if (fits && v.count > 0) {
+        const std::size_t room = bv.byteLength - acc.byteOffset;
+        fits = element <= room && v.count - 1 <= (room - element) / v.stride;
+    }
+    if (!fits) fail(path, what + ": accessor runs past the end of its buffer");
     v.data = buffer.data.data() + bv.byteOffset + acc.byteOffset;
     return v;
 }
@@ -270,23 +289,31 @@ struct GltfPrimitive {
     Mat4 transform;
 };
 
+// A node is taken once: glTF nodes form disjoint trees, and a file whose nodes list a child
+// twice or in a cycle would otherwise be walked exponentially often.
 void collect(const tinygltf::Model& model, int node_index, const Mat4& parent, std::vector<GltfPrimitive>& out,
-             int depth) {
+             int depth, std::vector<bool>& seen) {
     if (node_index < 0 || std::size_t(node_index) >= model.nodes.size() || depth > 256) return;
+    if (seen[std::size_t(node_index)]) return;
+    seen[std::size_t(node_index)] = true;
     const tinygltf::Node& node = model.nodes[std::size_t(node_index)];
     const Mat4 world = mul(parent, local_transform(node));
     if (node.mesh >= 0 && std::size_t(node.mesh) < model.meshes.size())
         for (const auto& p : model.meshes[std::size_t(node.mesh)].primitives) out.push_back({&p, world});
-    for (int child : node.children) collect(model, child, world, out, depth + 1);
+    for (int child : node.children) collect(model, child, world, out, depth + 1, seen);
 }
 
-Mesh load_gltf(const std::filesystem::path& path, bool binary) {
+Mesh load_gltf(const std::filesystem::path& path, bool binary, const std::string& data) {
     tinygltf::Model model;
     tinygltf::TinyGLTF loader;
     loader.SetImageLoader(&ignore_image, nullptr);
     std::string err, warn;
-    const bool ok = binary ? loader.LoadBinaryFromFile(&model, &err, &warn, path.string())
-                           : loader.LoadASCIIFromFile(&model, &err, &warn, path.string());
+    // External buffers are found beside the file, as tinygltf's own file loaders do.
+    const std::string base_dir = path.parent_path().string();
+    const auto length = static_cast<unsigned int>(data.size());  // < 4 GiB: checked by the caller
+    const bool ok = binary ? loader.LoadBinaryFromMemory(&model, &err, &warn,
+                                                         reinterpret_cast<const unsigned char*>(data.data()), length, base_dir)
+                           : loader.LoadASCIIFromString(&model, &err, &warn, data.data(), length, base_dir);
     if (!ok) {
         while (!err.empty() && (err.back() == '\n' || err.back() == '\r')) err.pop_back();
         fail(path, "parse error: " + (err.empty() ? std::string("unreadable glTF") : err));
@@ -295,8 +322,9 @@ Mesh load_gltf(const std::filesystem::path& path, bool binary) {
     std::vector<GltfPrimitive> prims;
     if (!model.scenes.empty()) {
         const std::size_t scene = model.defaultScene >= 0 ? std::size_t(model.defaultScene) : 0;
+        std::vector<bool> seen(model.nodes.size(), false);
         if (scene < model.scenes.size())
-            for (int root : model.scenes[scene].nodes) collect(model, root, identity4, prims, 0);
+            for (int root : model.scenes[scene].nodes) collect(model, root, identity4, prims, 0, seen);
     } else {
         for (const auto& m : model.meshes)
             for (const auto& p : m.primitives) prims.push_back({&p, identity4});
@@ -406,12 +434,22 @@ Mesh load_gltf(const std::filesystem::path& path, bool binary) {
 Mesh load_mesh(const std::filesystem::path& path) {
     std::error_code ec;
     if (!std::filesystem::is_regular_file(path, ec)) fail(path, "no such file");
-    std::string ext = path.extension().string();
+    std::ifstream in(path, std::ios::binary);
+    std::string data{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+    if (!in && !in.eof()) fail(path, "cannot read the file");
+    return load_mesh_from_memory(data, path.extension().string(), path);
+}
+
+Mesh load_mesh_from_memory(std::string_view data, std::string_view format, const std::filesystem::path& label) {
+    std::string ext(format);
     std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return char(std::tolower(c)); });
+    const std::filesystem::path& path = label;
+    if (data.size() >= std::numeric_limits<unsigned int>::max()) fail(path, "file too large (4 GiB or more)");
+    const std::string text(data);
     Mesh mesh;
-    if (ext == ".obj") mesh = load_obj(path);
-    else if (ext == ".gltf") mesh = load_gltf(path, false);
-    else if (ext == ".glb") mesh = load_gltf(path, true);
+    if (ext == ".obj") mesh = load_obj(path, text);
+    else if (ext == ".gltf") mesh = load_gltf(path, false, text);
+    else if (ext == ".glb") mesh = load_gltf(path, true, text);
     else fail(path, "unsupported extension '" + ext + "' (expected .obj, .gltf or .glb)");
     validate(path, mesh);
     if (mesh.normals.empty() || !normalise_normals(mesh)) compute_normals(mesh);
@@ -430,20 +468,27 @@ void compute_normals(Mesh& mesh) {
                                      std::bit_cast<int>(p.z + 0.0f)};
         group[i] = group_of.try_emplace(key, static_cast<uint32_t>(group_of.size())).first->second;
     }
-    std::vector<Vec3> sum(group_of.size());
+    // In double: with coordinates of 1e19 and more the float cross product overflowed to inf
+    // and gave NaN normals (found by fuzz_obj).
+    std::vector<std::array<double, 3>> sum(group_of.size(), {0, 0, 0});
     for (std::size_t t = 0; t + 2 < mesh.indices.size(); t += 3) {
         const uint32_t a = mesh.indices[t], b = mesh.indices[t + 1], c = mesh.indices[t + 2];
         if (a >= n || b >= n || c >= n) continue;
+        double u[3], w[3];
+        for (int k = 0; k < 3; ++k) {
+            u[k] = double(mesh.positions[b][k]) - double(mesh.positions[a][k]);
+            w[k] = double(mesh.positions[c][k]) - double(mesh.positions[a][k]);
+        }
         // |cross| is twice the area: the weighting comes for free.
-        const Vec3 face = cross(mesh.positions[b] - mesh.positions[a], mesh.positions[c] - mesh.positions[a]);
-        sum[group[a]] += face;
-        sum[group[b]] += face;
-        sum[group[c]] += face;
+        const double face[3] = {u[1] * w[2] - u[2] * w[1], u[2] * w[0] - u[0] * w[2], u[0] * w[1] - u[1] * w[0]};
+        for (uint32_t v : {a, b, c})
+            for (int k = 0; k < 3; ++k) sum[group[v]][std::size_t(k)] += face[k];
     }
     mesh.normals.resize(n);
     for (std::size_t i = 0; i < n; ++i) {
-        const Vec3 s = normalize(sum[group[i]]);
-        mesh.normals[i] = s == Vec3{} ? Vec3{0, 1, 0} : s;
+        const auto& s = sum[group[i]];
+        const Vec3 u = unit_or_zero(s[0], s[1], s[2]);
+        mesh.normals[i] = u == Vec3{} ? Vec3{0, 1, 0} : u;
     }
 }
 

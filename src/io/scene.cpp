@@ -1,6 +1,8 @@
 #include "pbdeform/scene.h"
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <fstream>
 #include <functional>
 #include <initializer_list>
@@ -8,6 +10,7 @@
 #include <map>
 #include <set>
 #include <sstream>
+#include <stdexcept>
 
 #include <nlohmann/json.hpp>
 
@@ -18,8 +21,6 @@ namespace pbdeform::io {
 namespace {
 
 using json = nlohmann::json;
-
-constexpr std::int64_t kMaxParticles = std::int64_t(1) << 24;
 
 std::string escape_pointer_token(const std::string& key) {
     std::string out;
@@ -52,13 +53,35 @@ struct Keys {
     std::initializer_list<std::pair<const char*, const char*>> later = {};
 };
 
+// A problem is one line: control characters (from keys, strings or the file name) are
+// written as escapes, so a key with a newline in it cannot split a line.
+std::string one_line(const std::string& s) {
+    std::string out;
+    out.reserve(s.size());
+    for (unsigned char c : s) {
+        if (c == '\n') out += "\\n";
+        else if (c == '\r') out += "\\r";
+        else if (c == '\t') out += "\\t";
+        else if (c < 0x20 || c == 0x7f) {
+            char hex[8];
+            std::snprintf(hex, sizeof hex, "\\u%04x", unsigned(c));
+            out += hex;
+        } else {
+            out += char(c);
+        }
+    }
+    return out;
+}
+
 class Reader {
 public:
-    Reader(std::string file, std::vector<std::string>& errors) : file_(std::move(file)), errors_(errors) {}
+    Reader(std::string file, std::vector<std::string>& errors, std::int64_t max_particles)
+        : file_(std::move(file)), errors_(errors), max_particles_(max_particles) {}
 
     void error(const std::string& ptr, const std::string& what) {
-        errors_.push_back(file_ + ": " + (ptr.empty() ? std::string("/") : ptr) + ": " + what);
+        errors_.push_back(one_line(file_ + ": " + (ptr.empty() ? std::string("/") : ptr) + ": " + what));
     }
+    std::int64_t max_particles() const { return max_particles_; }
     std::size_t error_count() const { return errors_.size(); }
 
     static std::string child(const std::string& ptr, const std::string& key) { return ptr + "/" + escape_pointer_token(key); }
@@ -164,6 +187,7 @@ public:
 private:
     std::string file_;
     std::vector<std::string>& errors_;
+    std::int64_t max_particles_;
 };
 
 void set_float(Reader& r, const json& v, const std::string& p, float& out, const char* expected,
@@ -254,12 +278,109 @@ void read_skin(Reader& r, const json& x, const std::string& p, const std::filesy
     if (r.error_count() == errors_before) skin = std::move(d);
 }
 
+// "plastic": { "yield", "max", "creep" }, as for links.
+void read_plastic(Reader& r, const json& pl, const std::string& q, LinkPlasticity& out) {
+    if (!r.object(pl, q, {{"yield", "max", "creep"}})) return;
+    out.enabled = true;
+    r.required(pl, q, "yield", "a yield strain > 0", [&](const json& y, const std::string& yp) {
+        set_float(r, y, yp, out.yield, "a yield strain > 0", positive);
+    });
+    r.optional(pl, q, "max", [&](const json& y, const std::string& yp) {
+        set_float(r, y, yp, out.max, "a largest plastic strain >= 0", non_negative);
+    });
+    r.optional(pl, q, "creep", [&](const json& y, const std::string& yp) {
+        set_float(r, y, yp, out.creep, "a creep rate in 1/s >= 0 (0: instant flow)", non_negative);
+    });
+}
+
+// "tets": { "model": "volume", "compliance" } or { "model": "neo_hookean", "youngs_modulus",
+// "poisson", "plastic" }; lattices and mesh cages split their cells, other bodies give "indices".
+void read_tets(Reader& r, const json& x, const std::string& p, bool is_lattice, bool is_mesh_cage, bool shape_ok,
+               BodySettings& b) {
+    if (!r.object(x, p, {{"model", "compliance", "youngs_modulus", "poisson", "plastic", "indices"}})) return;
+    TetMaterial& m = b.tets;
+    r.required(x, p, "model", "\"volume\" or \"neo_hookean\"", [&](const json& y, const std::string& q) {
+        if (y == "volume") m.model = TetMaterial::Model::volume;
+        else if (y == "neo_hookean") m.model = TetMaterial::Model::neo_hookean;
+        else r.error(q, "expected \"volume\" or \"neo_hookean\", found " + describe(y));
+    });
+    const bool neo = m.model == TetMaterial::Model::neo_hookean, volume = m.model == TetMaterial::Model::volume;
+    for (const char* key : {"youngs_modulus", "poisson", "plastic"})
+        if (volume && x.contains(key)) r.error(Reader::child(p, key), "expected no \"" + std::string(key) + "\" with the volume model (it takes \"compliance\")");
+    if (neo && x.contains("compliance")) r.error(Reader::child(p, "compliance"), "expected no \"compliance\" with the neo_hookean model (it takes \"youngs_modulus\" and \"poisson\")");
+    r.optional(x, p, "compliance", [&](const json& y, const std::string& q) {
+        set_float(r, y, q, m.compliance, "a volume compliance in m^5/N >= 0", non_negative);
+    });
+    if (neo)
+        r.required(x, p, "youngs_modulus", "Young's modulus in Pa > 0", [&](const json& y, const std::string& q) {
+            set_float(r, y, q, m.youngs_modulus, "Young's modulus in Pa > 0", positive);
+        });
+    r.optional(x, p, "poisson", [&](const json& y, const std::string& q) {
+        set_float(r, y, q, m.poisson, "a Poisson's ratio in (-1, 0.5)", [](double u) { return u > -1 && u < 0.5; });
+    });
+    r.optional(x, p, "plastic", [&](const json& y, const std::string& q) { read_plastic(r, y, q, m.plastic); });
+    if (!shape_ok) return;
+    const std::size_t n = b.cage.positions.size();
+    if (is_lattice || is_mesh_cage) {
+        if (x.contains("indices"))
+            r.error(Reader::child(p, "indices"), "expected no \"indices\": lattice and mesh_cage cells are split into tets automatically");
+        else if (is_lattice)
+            b.cage.tets = cage::lattice_tets(b.cage.lattice_dims);
+        if (b.cage.tets.empty()) r.error(p, "expected a shape with at least one whole cell to split into tets, found none");
+        return;
+    }
+    r.required(x, p, "indices", "an array of [a, b, c, d] particle indices", [&](const json& t, const std::string& q) {
+        if (!t.is_array() || t.empty()) return r.error(q, "expected a non-empty array of [a, b, c, d] particle indices, found " + describe(t));
+        const std::string range = "a particle index in [0, " + std::to_string(n) + ")";
+        for (std::size_t k = 0; k < t.size(); ++k) {
+            const std::string pk = Reader::child(q, k);
+            if (!t[k].is_array() || t[k].size() != 4) {
+                r.error(pk, "expected four particle indices [a, b, c, d], found " + describe(t[k]));
+                continue;
+            }
+            Tet tet{};
+            bool good = true;
+            for (std::size_t i = 0; i < 4; ++i) {
+                auto idx = r.integer(t[k][i], Reader::child(pk, i), range.c_str(), [&](auto u) { return u >= 0 && std::size_t(u) < n; });
+                if (idx) tet[i] = std::uint32_t(*idx);
+                else good = false;
+            }
+            if (!good) continue;
+            if (tet[0] == tet[1] || tet[0] == tet[2] || tet[0] == tet[3] || tet[1] == tet[2] || tet[1] == tet[3] || tet[2] == tet[3]) {
+                r.error(pk, "expected four different particles, found " + t[k].dump());
+                continue;
+            }
+            const auto& x0 = b.cage.positions;
+            const Vec3 e1 = x0[tet[1]] - x0[tet[0]], e2 = x0[tet[2]] - x0[tet[0]], e3 = x0[tet[3]] - x0[tet[0]];
+            const float edge = std::max({length(e1), length(e2), length(e3), length(e2 - e1), length(e3 - e1), length(e3 - e2)});
+            if (!(std::fabs(double(dot(e1, cross(e2, e3)))) > 1e-6 * double(edge) * edge * edge)) {
+                r.error(pk, "expected a tet with volume, found four particles in one plane: " + t[k].dump());
+                continue;
+            }
+            b.cage.tets.push_back(tet);
+        }
+    });
+}
+
+// "shape_matching": { "stiffness", "cluster_size", "plastic" }.
+void read_shape_matching(Reader& r, const json& x, const std::string& p, BodySettings& b) {
+    if (!r.object(x, p, {{"stiffness", "cluster_size", "plastic"}})) return;
+    ShapeMatchingSettings& s = b.shape_matching;
+    s.enabled = true;
+    r.optional(x, p, "stiffness", [&](const json& y, const std::string& q) {
+        set_float(r, y, q, s.stiffness, "a stiffness in [0, 1]", unit_interval);
+    });
+    r.optional(x, p, "cluster_size", [&](const json& y, const std::string& q) {
+        set_float(r, y, q, s.cluster_size, "a cluster size in metres >= 0 (0: the whole body)", non_negative);
+    });
+    r.optional(x, p, "plastic", [&](const json& y, const std::string& q) { read_plastic(r, y, q, s.plastic); });
+}
+
 void read_body(Reader& r, const json& v, const std::string& ptr, std::size_t index, const std::filesystem::path& base_dir,
                BodySettings& b, std::optional<SkinDesc>& skin, std::optional<MeshCageDesc>& mesh_cage) {
     if (!r.object(v, ptr,
                   {{"name", "lattice", "particles", "mesh_cage", "mass", "radius", "velocity", "friction", "restitution",
-                    "damping", "pin", "fixed", "links", "skin"},
-                   {{"tets", "issue 4, tetrahedral bodies"}}}))
+                    "damping", "pin", "fixed", "links", "skin", "tets", "shape_matching"}}))
         return;
     const std::size_t errors_before = r.error_count();
     b.name = "body" + std::to_string(index);
@@ -287,8 +408,11 @@ void read_body(Reader& r, const json& v, const std::string& ptr, std::size_t ind
             std::optional<double> sp;
             r.required(l, p, "min", "an array of 3 numbers", [&](const json& x, const std::string& q) { mn = r.vec3(x, q); });
             r.required(l, p, "max", "an array of 3 numbers", [&](const json& x, const std::string& q) { mx = r.vec3(x, q); });
+            // Checked in float, as the lattice uses it: 1e99 became inf and 1e-99 became 0 there,
+            // and cage::lattice threw out of the loader (found by fuzz_scene).
+            auto positive_float = [](double v) { return float(v) > 0 && std::isfinite(float(v)); };
             r.required(l, p, "spacing", "a spacing in metres > 0", [&](const json& x, const std::string& q) {
-                sp = r.number(x, q, "a spacing in metres > 0", positive);
+                sp = r.number(x, q, "a spacing in metres > 0 (and within float range)", positive_float);
             });
             if (mn && mx && sp) {
                 bool ordered = true;
@@ -300,9 +424,9 @@ void read_body(Reader& r, const json& v, const std::string& ptr, std::size_t ind
                 } else {
                     double count = 1;
                     for (int a = 0; a < 3; ++a) count *= std::round((double((*mx)[a]) - (*mn)[a]) / *sp) + 1;
-                    if (count > double(kMaxParticles)) {
+                    if (count > double(r.max_particles())) {
                         std::ostringstream os;
-                        os << "expected a lattice of at most " << kMaxParticles << " particles, found " << std::llround(std::min(count, 1e18))
+                        os << "expected a lattice of at most " << r.max_particles() << " particles, found " << std::llround(std::min(count, 1e18))
                            << " (about " << std::llround(std::min(count * 200 / 1e9, 1e12)) << " GB); raise the spacing";
                         r.error(Reader::child(p, "spacing"), os.str());
                     } else {
@@ -319,7 +443,8 @@ void read_body(Reader& r, const json& v, const std::string& ptr, std::size_t ind
             r.required(pj, p, "positions", "an array of [x, y, z]", [&](const json& x, const std::string& q) {
                 if (!x.is_array()) return r.error(q, "expected an array of [x, y, z], found " + describe(x));
                 if (x.empty()) return r.error(q, "expected at least one particle, found an empty array");
-                if (std::int64_t(x.size()) > kMaxParticles) return r.error(q, "expected at most 16777216 particles");
+                if (std::int64_t(x.size()) > r.max_particles())
+                    return r.error(q, "expected at most " + std::to_string(r.max_particles()) + " particles");
                 bool good = true;
                 b.cage.positions.reserve(x.size());
                 for (std::size_t i = 0; i < x.size(); ++i) {
@@ -390,12 +515,19 @@ void read_body(Reader& r, const json& v, const std::string& ptr, std::size_t ind
             hood = n ? int(*n) : 0;
         }
         if (is_lattice) {
-            Cage c = cage::lattice(lo, hi, spacing, hood);
-            c.masses = std::move(b.cage.masses);
-            b.cage = std::move(c);
+            // The checks above mirror cage::lattice's; whatever it still refuses is reported,
+            // never thrown out of the loader.
+            try {
+                Cage c = cage::lattice(lo, hi, spacing, hood);
+                c.masses = std::move(b.cage.masses);
+                b.cage = std::move(c);
+            } catch (const std::invalid_argument& e) {
+                r.error(Reader::child(Reader::child(ptr, "lattice"), "spacing"), std::string("expected a lattice that can be built: ") + e.what());
+                shape_ok = false;
+            }
         } else {
             try {
-                cage::MeshCage made = cage::from_mesh(cage_mesh, spacing, hood);
+                cage::MeshCage made = cage::from_mesh(cage_mesh, spacing, hood, v.contains("tets"));
                 b.cage = std::move(made.cage);
                 mesh_cage = MeshCageDesc{cage_file, spacing, made.report};
             } catch (const std::invalid_argument& e) {
@@ -480,6 +612,8 @@ void read_body(Reader& r, const json& v, const std::string& ptr, std::size_t ind
         }
     });
     b.fixed.assign(fixed.begin(), fixed.end());
+    r.optional(v, ptr, "tets", [&](const json& x, const std::string& p) { read_tets(r, x, p, is_lattice, is_mesh_cage, shape_ok, b); });
+    r.optional(v, ptr, "shape_matching", [&](const json& x, const std::string& p) { read_shape_matching(r, x, p, b); });
     r.optional(v, ptr, "skin", [&](const json& x, const std::string& p) { read_skin(r, x, p, base_dir, skin); });
     if (r.error_count() != errors_before) b.cage = {}, skin.reset(), mesh_cage.reset();
 }
@@ -614,16 +748,17 @@ std::string syntax_error(const std::string& file, const std::string_view text, c
 
 }  // namespace
 
-SceneResult parse_scene(std::string_view text, const std::string& file, const std::filesystem::path& base_dir) {
+SceneResult parse_scene(std::string_view text, const std::string& file, const std::filesystem::path& base_dir,
+                        const SceneLimits& limits) {
     SceneResult result;
     json root;
     try {
         root = json::parse(text.begin(), text.end());
     } catch (const json::exception& e) {
-        result.errors.push_back(syntax_error(file, text, e));
+        result.errors.push_back(one_line(syntax_error(file, text, e)));
         return result;
     }
-    Reader r(file, result.errors);
+    Reader r(file, result.errors, limits.max_particles);
     Scene scene;
     scene.file = base_dir;
     if (!r.object(root, "", {{"format", "duration", "solver", "bodies", "colliders"}})) return result;
@@ -652,7 +787,8 @@ SceneResult parse_scene(std::string_view text, const std::string& file, const st
             if (!fresh) r.error(Reader::child(Reader::child(p, i), "name"), "expected a unique name, found \"" + b.name + "\" again (first at /bodies/" + std::to_string(it->second) + ")");
             scene.bodies.push_back(std::move(b));
         }
-        if (total > kMaxParticles) r.error(p, "expected at most 16777216 particles in all, found " + std::to_string(total));
+        if (total > r.max_particles())
+            r.error(p, "expected at most " + std::to_string(r.max_particles()) + " particles in all, found " + std::to_string(total));
     });
     r.optional(root, "", "colliders", [&](const json& x, const std::string& p) {
         if (!x.is_array()) return r.error(p, "expected an array of colliders, found " + describe(x));

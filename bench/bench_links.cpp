@@ -1,0 +1,71 @@
+// The link kernel alone: one Gauss-Seidel sweep of cube-N's 26-neighbour links, colour by
+// colour, in the World's layout (links sorted by colour), per instruction-set path. The gap
+// to bench_peers' whole-step figure is what contacts, prediction and velocities cost.
+#include <benchmark/benchmark.h>
+
+#include <algorithm>
+#include <numeric>
+#include <vector>
+
+#include "constraints/links.h"
+#include "pbdeform/cage.h"
+
+using namespace pbdeform;
+using constraints::LinkKernel;
+
+namespace {
+
+struct Sweep {
+    std::vector<P4> x;
+    constraints::LinkArrays links;
+    std::vector<std::uint32_t> colour_begin;
+};
+
+Sweep make_sweep(int n) {
+    const float side = 0.1f * float(n - 1);
+    const Cage c = cage::lattice({0, 0, 0}, {side, side, side}, 0.1f, 26);
+    Sweep s;
+    for (const Vec3& p : c.positions) {
+        P4 q{};
+        set_xyz(q, p * 1.01f);  // slightly stretched: every link does work
+        q.w = 1000;
+        s.x.push_back(q);
+    }
+    std::vector<std::uint32_t> order(c.links.size());
+    std::iota(order.begin(), order.end(), 0u);
+    std::stable_sort(order.begin(), order.end(), [&](auto a, auto b) { return c.link_colours[a] < c.link_colours[b]; });
+    s.links.resize(order.size());
+    s.colour_begin.assign(std::size_t(*std::max_element(c.link_colours.begin(), c.link_colours.end())) + 2, 0);
+    for (std::size_t i = 0; i < order.size(); ++i) {
+        const Link& l = c.links[order[i]];
+        s.links.a[i] = l[0], s.links.b[i] = l[1];
+        s.links.rest[i] = length(c.positions[l[0]] - c.positions[l[1]]);
+        s.links.compliance[i] = 1e-5f;
+        s.colour_begin[c.link_colours[order[i]] + 1u] = std::uint32_t(i + 1);
+    }
+    for (std::size_t i = 1; i < s.colour_begin.size(); ++i)
+        s.colour_begin[i] = std::max(s.colour_begin[i], s.colour_begin[i - 1]);
+    return s;
+}
+
+void BM_LinkSweep(benchmark::State& state) {
+    const auto kernel = LinkKernel(state.range(1));
+    if (kernel > constraints::best_link_kernel()) {
+        state.SkipWithError("path not supported by this CPU");
+        return;
+    }
+    Sweep s = make_sweep(int(state.range(0)));
+    for (auto _ : state)
+        for (std::size_t c = 0; c + 1 < s.colour_begin.size(); ++c)
+            constraints::project_links(s.x.data(), s.links, 3.6e5f, s.colour_begin[c], s.colour_begin[c + 1], false,
+                                       kernel);
+    benchmark::DoNotOptimize(s.x.data());
+    state.counters["ns_per_link"] = benchmark::Counter(double(state.iterations()) * double(s.links.size()) * 1e-9,
+                                                       benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+}
+
+}  // namespace
+
+// Second argument: 0 scalar, 1 AVX2, 2 AVX-512 (constraints::LinkKernel).
+BENCHMARK(BM_LinkSweep)->ArgsProduct({{16, 24, 48}, {0, 1, 2}})->Unit(benchmark::kMillisecond);
+BENCHMARK_MAIN();

@@ -1,0 +1,266 @@
+// The cube-N hit of issue 8, in pbdeform and in Bullet 3.24's btSoftBody, in one run.
+//
+// Scene: N^3 particles on a 0.1 m lattice, 1 g each, links to the 26 neighbours (each pair
+// once) with compliance 1e-5, bottom 0.5 m above a static ground, gravity -9.81. At
+// t = 0.5 s a 10 kg rigid sphere of radius 0.3 m appears 0.2 m (surface to face) to the
+// cube's -x side at the mid-height of the resting cube, moving +x at 10 m/s. 2 s at 60 Hz.
+// pbdeform: 10 substeps x 1 iteration. Bullet: piterations 10, one step per frame.
+//
+// One benchmark iteration runs the whole scene from scratch; only World::step /
+// stepSimulation is timed (manual time). Counters: ms per frame, ns per link projection
+// (pbdeform: step / (links x substeps x iterations); Bullet: step / (links x piterations))
+// and whether the cube survived: no lattice tetrahedron (5 per cell) inverted at the end,
+// and the ball never inside or through the cube.
+#include <benchmark/benchmark.h>
+
+#include <algorithm>
+#include <array>
+#include <chrono>
+#include <ctime>
+#include <cmath>
+#include <memory>
+#include <vector>
+
+#include "pbdeform/cage.h"
+#include "pbdeform/world.h"
+
+#if PBDEFORM_BENCH_BULLET
+#include <BulletSoftBody/btSoftBody.h>
+#include <BulletSoftBody/btSoftBodyRigidBodyCollisionConfiguration.h>
+#include <BulletSoftBody/btSoftRigidDynamicsWorld.h>
+#include <btBulletDynamicsCommon.h>
+#endif
+
+using namespace pbdeform;
+
+namespace {
+
+constexpr float kSpacing = 0.1f, kParticleMass = 0.001f, kCompliance = 1e-5f, kRadius = 0.05f;
+constexpr float kBallRadius = 0.3f, kBallMass = 10, kBallSpeed = 10, kSpawn = 0.5f;
+constexpr float kDt = 1.0f / 60;
+constexpr int kFrames = 120;  // 2 s
+constexpr int kSubsteps = 10, kIterations = 1, kBulletIterations = 10;
+
+struct Scene {
+    Cage cage;
+    std::vector<Tet> tets;  // 5 per lattice cell, positive at rest
+    Vec3 ball_start;
+};
+
+Scene make_scene(int n) {
+    Scene s;
+    const float side = kSpacing * float(n - 1);
+    s.cage = cage::lattice({-side / 2, 0.5f, -side / 2}, {side / 2, 0.5f + side, side / 2}, kSpacing, 26);
+    s.tets = cage::lattice_tets(s.cage.lattice_dims);
+    // The cube has landed by 0.5 s (its bottom particles rest at the contact radius).
+    s.ball_start = {-side / 2 - 0.2f - kBallRadius, kRadius + side / 2, 0};
+    return s;
+}
+
+// What the survival check watches, frame by frame, whatever engine moved the particles.
+struct Survival {
+    float deepest = 0;        // deepest a particle centre got inside the ball's surface (m)
+    bool through = false;     // the ball centre passed the cube's centre of mass along x
+    std::size_t inverted = 0; // lattice tets with volume <= 0 at the end
+
+    template <class Pos>
+    void watch(std::size_t count, Pos pos, Vec3 ball) {
+        double cx = 0;
+        float nearest2 = 1e30f;
+        for (std::size_t i = 0; i < count; ++i) {
+            const Vec3 p = pos(i);
+            cx += double(p.x);
+            nearest2 = std::min(nearest2, length2(p - ball));
+        }
+        deepest = std::max(deepest, kBallRadius - std::sqrt(nearest2));
+        through = through || double(ball.x) > cx / double(count);
+    }
+    template <class Pos>
+    void finish(const std::vector<Tet>& tets, Pos pos) {
+        for (const Tet& t : tets) {
+            const Vec3 a = pos(t[0]), b = pos(t[1]), c = pos(t[2]), d = pos(t[3]);
+            if (!(dot(b - a, cross(c - a, d - a)) > 0)) ++inverted;
+        }
+    }
+    // Inside: a particle centre more than half the ball's radius deep (a contact leaves
+    // them at the ball's surface plus their radius; 0.15 m is a ball in the lattice).
+    bool survived() const { return inverted == 0 && !through && deepest < 0.5f * kBallRadius; }
+};
+
+void report(benchmark::State& state, double step_s, double cpu_s, std::size_t particles, std::size_t links, int projections_per_link,
+            const Survival& sv) {
+    const double frames = double(state.iterations()) * kFrames;
+    state.counters["particles"] = double(particles);
+    state.counters["links"] = double(links);
+    state.counters["ms_per_frame"] = step_s * 1e3 / frames;
+    state.counters["ns_per_link"] = step_s * 1e9 / (frames * double(links) * projections_per_link);
+    state.counters["cpu_ms_per_frame"] = cpu_s * 1e3 / frames;
+    state.counters["survived"] = sv.survived() ? 1 : 0;
+    state.counters["inverted_tets"] = double(sv.inverted);
+    state.counters["ball_depth_m"] = sv.deepest;
+}
+
+double seconds(std::chrono::steady_clock::time_point t0) {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+// Process CPU time: on a loaded machine, a one-thread run's CPU time is the steadier figure.
+double cpu_seconds() {
+    timespec t{};
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
+    return double(t.tv_sec) + 1e-9 * double(t.tv_nsec);
+}
+
+void BM_PbdeformHit(benchmark::State& state) {
+    const int n = int(state.range(0)), threads = int(state.range(1));
+    const Scene scene = make_scene(n);
+    std::unique_ptr<TaskExecutor> exec = threads > 1 ? make_tbb_executor(threads) : nullptr;
+    std::array<double, 3> phase{};
+    double total = 0, cpu = 0;
+    Survival sv;
+    std::size_t particles = 0, links = 0;
+    for (auto _ : state) {
+        World w({.substeps = kSubsteps, .iterations = kIterations});
+        if (exec) w.set_executor(exec.get());
+        BodySettings b;
+        b.name = "cube";
+        b.cage = scene.cage;
+        b.mass = kParticleMass * float(scene.cage.positions.size());
+        b.radius = kRadius;
+        b.link_compliance = kCompliance;
+        const BodyId body = w.add_body(b);
+        w.add_collider({Plane{{0, 1, 0}, 0}});
+        const ColliderId ball = w.add_collider({.shape = Sphere{scene.ball_start, kBallRadius},
+                                                .motion = Motion::dynamic,
+                                                .mass = kBallMass,
+                                                .velocity = {kBallSpeed, 0, 0},
+                                                .spawn_time = kSpawn});
+        sv = {};
+        double run = 0;
+        phase = {};
+        for (int f = 0; f < kFrames; ++f) {
+            const auto t0 = std::chrono::steady_clock::now();
+            const double c0 = cpu_seconds();
+            w.step(kDt);
+            cpu += cpu_seconds() - c0;
+            run += seconds(t0);
+            const StepTimings& st = w.last_step_timings();
+            phase[0] += st.constraints_ms, phase[1] += st.collision_ms, phase[2] += st.integrate_ms;
+            if (w.time() > double(kSpawn)) {
+                const std::vector<Vec3> x = w.positions(body);
+                sv.watch(x.size(), [&](std::size_t i) { return x[i]; }, w.collider_state(ball).position);
+            }
+        }
+        const std::vector<Vec3> x = w.positions(body);
+        sv.finish(scene.tets, [&](std::size_t i) { return x[i]; });
+        state.SetIterationTime(run);
+        total += run;
+        particles = w.particle_count(), links = w.link_count();
+    }
+    report(state, total, cpu, particles, links, kSubsteps * kIterations, sv);
+    // Where the last run's step time went (wall clock, shares of the three phases).
+    const double all = phase[0] + phase[1] + phase[2] + 1e-12;
+    state.counters["links_share"] = phase[0] / all;
+    state.counters["contacts_share"] = phase[1] / all;
+    state.counters["integrate_share"] = phase[2] / all;
+}
+
+#if PBDEFORM_BENCH_BULLET
+// Bullet's soft body: nodes with the same masses, one link per pbdeform link pair, linear
+// stiffness from the compliance at Bullet's step (k = w / (w + alpha / dt^2), 0.99998 here:
+// effectively rigid links in both engines), a btSphereShape rigid ball and a static box as
+// the ground (its top face at y = 0), soft-rigid contacts by the default SDF_RS.
+void BM_BulletHit(benchmark::State& state) {
+    const int n = int(state.range(0));
+    const Scene scene = make_scene(n);
+    double total = 0, cpu = 0;
+    Survival sv;
+    std::size_t particles = 0, links = 0;
+    for (auto _ : state) {
+        btSoftBodyRigidBodyCollisionConfiguration config;
+        btCollisionDispatcher dispatcher(&config);
+        btDbvtBroadphase broadphase;
+        btSequentialImpulseConstraintSolver solver;
+        btSoftRigidDynamicsWorld world(&dispatcher, &broadphase, &solver, &config);
+        world.setGravity({0, -9.81f, 0});
+        btSoftBodyWorldInfo& info = world.getWorldInfo();
+        info.m_gravity = {0, -9.81f, 0};
+        info.air_density = 0;
+        info.m_sparsesdf.Initialize();
+
+        btBoxShape ground_shape({50, 1, 50});
+        btDefaultMotionState ground_motion(btTransform(btQuaternion::getIdentity(), {0, -1, 0}));
+        btRigidBody ground(0, &ground_motion, &ground_shape);
+        ground.setFriction(0.5f);
+        world.addRigidBody(&ground);
+
+        std::vector<btVector3> xs;
+        std::vector<btScalar> ms(scene.cage.positions.size(), kParticleMass);
+        for (const Vec3& p : scene.cage.positions) xs.emplace_back(p.x, p.y, p.z);
+        auto soft = std::make_unique<btSoftBody>(&info, int(xs.size()), xs.data(), ms.data());
+        const float w_sum = 2 / kParticleMass;
+        soft->m_materials[0]->m_kLST = w_sum / (w_sum + kCompliance / (kDt * kDt));
+        for (const Link& l : scene.cage.links) soft->appendLink(int(l[0]), int(l[1]));
+        soft->m_cfg.piterations = kBulletIterations;
+        soft->m_cfg.kDF = 0.5f;
+        soft->m_cfg.kDP = 0;
+        soft->getCollisionShape()->setMargin(kRadius);
+        // Bullet's own demos shuffle the links: its Gauss-Seidel in generation order is the
+        // unstable sweep of DESIGN.md.
+        soft->randomizeConstraints();
+        soft->setActivationState(DISABLE_DEACTIVATION);
+        world.addSoftBody(soft.get());
+
+        btSphereShape ball_shape(kBallRadius);
+        btVector3 inertia;
+        ball_shape.calculateLocalInertia(kBallMass, inertia);
+        btDefaultMotionState ball_motion(
+            btTransform(btQuaternion::getIdentity(), {scene.ball_start.x, scene.ball_start.y, scene.ball_start.z}));
+        btRigidBody ball(kBallMass, &ball_motion, &ball_shape, inertia);
+        ball.setFriction(0.5f);
+        ball.setLinearVelocity({kBallSpeed, 0, 0});
+        ball.setActivationState(DISABLE_DEACTIVATION);
+
+        sv = {};
+        double run = 0;
+        bool spawned = false;
+        const auto node = [&](std::size_t i) {
+            const btVector3& p = soft->m_nodes[int(i)].m_x;
+            return Vec3{p.x(), p.y(), p.z()};
+        };
+        for (int f = 0; f < kFrames; ++f) {
+            // pbdeform spawns the ball in the first substep of frame 30 (t = 0.5 s).
+            if (!spawned && f == int(std::lround(kSpawn / kDt))) {
+                world.addRigidBody(&ball);
+                spawned = true;
+            }
+            const auto t0 = std::chrono::steady_clock::now();
+            const double c0 = cpu_seconds();
+            world.stepSimulation(kDt, 1, kDt);
+            cpu += cpu_seconds() - c0;
+            run += seconds(t0);
+            if (spawned) {
+                const btVector3& c = ball.getWorldTransform().getOrigin();
+                sv.watch(xs.size(), node, {c.x(), c.y(), c.z()});
+            }
+        }
+        sv.finish(scene.tets, node);
+        state.SetIterationTime(run);
+        total += run;
+        particles = std::size_t(soft->m_nodes.size()), links = std::size_t(soft->m_links.size());
+        world.removeRigidBody(&ball);
+        world.removeSoftBody(soft.get());
+        world.removeRigidBody(&ground);
+    }
+    report(state, total, cpu, particles, links, kBulletIterations, sv);
+}
+#endif
+
+}  // namespace
+
+// Peers on the sizes the issue compares, then the scaling run and the thread speedup.
+BENCHMARK(BM_PbdeformHit)->ArgsProduct({{10, 16, 24, 32, 48}, {1, 2}})->Iterations(1)->UseManualTime()->Unit(benchmark::kMillisecond);
+#if PBDEFORM_BENCH_BULLET
+BENCHMARK(BM_BulletHit)->Arg(10)->Arg(16)->Arg(24)->Iterations(1)->UseManualTime()->Unit(benchmark::kMillisecond);
+#endif
+BENCHMARK_MAIN();

@@ -1,0 +1,39 @@
+// Particle-particle contacts, between soft bodies and within one (self-collision), through a
+// spatial hash. Candidate pairs are found once per step with a margin covering the step's
+// motion, then each substep projects the ones that touch: C = |x_a - x_b| - (r_a + r_b) >= 0.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "collision/contacts.h"
+#include "core/particles.h"
+
+namespace pbdeform::collision {
+
+struct PairFilter {
+    const std::uint32_t* body;          // per particle
+    const std::uint8_t* self_collide;   // per body: pairs inside it are considered
+    const std::uint8_t* collide;        // per body: takes part at all
+    // Per particle, its linked neighbours (CSR): linked pairs never collide.
+    const std::uint32_t* adj_begin;     // size particles + 1
+    const std::uint32_t* adj;           // sorted within each particle's range
+    const Vec3* rest;                   // per particle rest position: pairs closer than their
+                                        // radii at rest never collide with each other
+};
+
+class ParticlePairs {
+public:
+    // Rebuilds the candidate list: pairs closer than r_a + r_b + margin now.
+    void find(const P4* x, const float* radius, std::size_t count, const PairFilter& filter, float margin);
+    // Pushes touching candidates apart (Gauss-Seidel in a fixed order) with Coulomb friction
+    // on their relative tangential motion this substep.
+    void solve(P4* x, const P4* x_prev, const float* radius, const ParticleMaterial& mat) const;
+    std::size_t candidates() const { return a_.size(); }
+
+private:
+    std::vector<std::uint32_t> a_, b_;
+    std::vector<std::uint32_t> bucket_start_, items_, cell_of_;
+};
+
+}  // namespace pbdeform::collision

@@ -1,0 +1,52 @@
+// Shape matching (Müller, Heidelberger, Teschner, Gross 2005): every cluster finds the rigid
+// motion that best fits its rest shape to its particles now, and pulls them toward it, with
+// the plastic flow of the rest shape the paper describes. Overlapping clusters are averaged
+// per particle (a Jacobi step), so the result does not depend on the cluster order, and each
+// cluster weighs a particle by its mass over its cluster count, which makes the average
+// conserve linear momentum exactly.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+#include "core/particles.h"
+#include "pbdeform/math.h"
+
+namespace pbdeform::constraints {
+
+struct ShapeMatchArrays {
+    // Members: cluster c holds [begin[c], begin[c + 1]).
+    std::vector<std::uint32_t> begin{0};
+    std::vector<std::uint32_t> member;  // particle index
+    std::vector<float> weight;          // m_i / (number of clusters holding i)
+    std::vector<float> share;           // 1 / (number of clusters holding i)
+    std::vector<Vec3> q0, q;            // rest offset from the cluster's rest centre: original, now
+    // Per cluster.
+    std::vector<Quat> rot;              // the last fit's rotation (warm start)
+    std::vector<Mat3> aqq_inv;          // (sum w q q^T)^-1; zero when the cluster is flat
+    std::vector<Mat3> sp;               // plastic strain S_p
+    std::vector<float> yield, max_plastic, creep_rate;  // yield +inf: elastic
+    // Particles that some cluster holds, once each, with their pull omega^2 (1/s^2; +inf rigid).
+    std::vector<std::uint32_t> particle;
+    std::vector<float> omega2;
+    // Scratch per world particle: the averaged goal.
+    std::vector<double> gx, gy, gz;
+
+    std::size_t clusters() const { return begin.size() - 1; }
+};
+
+// omega^2 of a stiffness in [0, 1]: the fraction of the way to the goal one substep of 1/60 s
+// goes with an implicit spring of that frequency, s = w2 h^2 / (1 + w2 h^2).
+float shape_matching_omega2(float stiffness);
+
+// Recomputes a cluster's rest offsets q = (I + S_p) q0, volume-normalised, and aqq_inv.
+void shape_matching_rest(ShapeMatchArrays& s, std::size_t cluster);
+
+// One projection of every cluster, substep length h.
+void project_shape_matching(P4* x, ShapeMatchArrays& s, float h);
+
+// After a substep's projection: plastic flow of the clusters' rest shapes.
+void shape_matching_plasticity(const P4* x, ShapeMatchArrays& s, float h);
+
+}  // namespace pbdeform::constraints

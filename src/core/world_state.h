@@ -1,0 +1,122 @@
+// World::State: every piece of a World's runtime state, shared by world.cpp (the solver)
+// and snapshot.cpp (save / restore). Internal: not installed, not part of the API.
+// A field added here that outlives a step must also be saved in snapshot.cpp, or a restored
+// world diverges from the original (SnapshotTest.* catch it).
+#pragma once
+
+#include <cstdint>
+#include <limits>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "collision/colliders.h"
+#include "collision/contacts.h"
+#include "collision/particle_pairs.h"
+#include "collision/rigid.h"
+#include "constraints/links.h"
+#include "constraints/pins.h"
+#include "core/materials.h"
+#include "core/particles.h"
+#include "pbdeform/executor.h"
+#include "pbdeform/world.h"
+
+namespace pbdeform {
+
+struct World::State {
+    WorldSettings settings;
+    SerialExecutor serial;
+    TaskExecutor* exec = &serial;
+    double time = 0;
+    std::uint64_t substep_counter = 0;
+
+    // Particles, all bodies in one store; a body owns a contiguous range.
+    std::vector<P4> x, x_prev;
+    std::vector<Vec3> v;
+    std::vector<float> mass, radius;
+    std::vector<std::uint32_t> body_of;
+
+    // Links of every body, sorted by colour; a colour's range is contiguous.
+    constraints::LinkArrays links;
+    std::vector<std::uint32_t> colour_begin;  // colour c: [colour_begin[c], colour_begin[c+1])
+    std::vector<std::uint32_t> colour_order;  // scratch for the per-substep shuffle
+    std::uint64_t colour_order_seeded = UINT64_MAX;  // which order colour_order holds
+    std::uint64_t substep_counter_seed_key() const {
+        return settings.sweep == Sweep::symmetric ? colour_order.size() : substep_counter;
+    }
+
+    constraints::PinArrays pins;
+
+    // Permanent deformation: creep rates per link slot and exp(-rate h) cached for one h.
+    bool any_plasticity = false;
+    std::vector<float> creep_rate;
+    float creep_h = -1;
+    std::vector<std::uint32_t> broken_scratch;
+    std::vector<LinkEvent> events;
+
+    struct BodyRec {
+        BodySettings settings;
+        std::uint32_t first = 0, count = 0;
+        std::uint32_t generation = 1;
+        float mass = 0;
+        std::vector<std::uint16_t> link_colours;  // body-local link -> colour
+        std::vector<std::uint32_t> link_slot;     // body-local link -> index in `links`, UINT32_MAX: broken
+        std::vector<std::uint8_t> link_broken;    // body-local link -> snapped
+        std::uint32_t broken_count = 0;
+    };
+    std::vector<BodyRec> bodies;
+    std::vector<float> body_friction, body_restitution, body_damping_factor;
+
+    // Colliders in creation order; each is fixed (in `fixed`) or moving (in `rigids`).
+    std::vector<ColliderSettings> collider_settings;
+    struct ColliderSlot {
+        bool rigid;
+        std::uint32_t index;
+    };
+    std::vector<ColliderSlot> collider_slot;
+    std::vector<std::uint32_t> collider_generation;
+    std::vector<collision::ColliderRt> fixed;
+    std::vector<collision::Rigid> rigids;
+    collision::ContactBuffer contacts;
+    std::vector<collision::RigidContact> rigid_contacts;
+    collision::ParticleRigidScratch rigid_scratch;
+    float min_radius = 0;  // smallest particle radius, for marching fast rigid bodies
+
+    // Particle-particle contacts.
+    collision::ParticlePairs pairs;
+    bool any_pairs = false;
+    std::vector<std::uint8_t> body_self_collide, body_collide;
+    std::vector<std::uint32_t> adj_begin{0}, adj;  // CSR of every particle's linked neighbours
+    std::vector<Vec3> rest_position;
+    void rebuild_adjacency();
+
+    // Tetrahedra and shape matching (core/materials.h). Plastic rest shapes (tets.dm_inv,
+    // tet_plastic.fp, sm.sp and sm.q) and sm.rot outlive a step.
+    MaterialState materials;
+
+    StepTimings timings;
+
+    // True while step() runs: a TaskExecutor callback that changes the World would resize
+    // the arrays the running loops hold pointers into.
+    bool stepping = false;
+    void not_while_stepping(const char* what) const {
+        if (stepping) throw std::logic_error(std::string(what) + ": the World is stepping (called from a TaskExecutor callback)");
+    }
+
+    const BodyRec& body(BodyId id) const {
+        if (id.is_null() || id.index >= bodies.size() || bodies[id.index].generation != id.generation)
+            throw std::invalid_argument("invalid body id");
+        return bodies[id.index];
+    }
+
+    std::size_t collider(ColliderId id) const {
+        if (id.is_null() || id.index >= collider_settings.size() || collider_generation[id.index] != id.generation)
+            throw std::invalid_argument("invalid collider id");
+        return id.index;
+    }
+
+    void rebuild_links();
+    void substep(float h, double t_start);
+};
+
+}  // namespace pbdeform
