@@ -87,7 +87,7 @@ INSTANTIATE_TEST_SUITE_P(
         BadInput{"duplicate_name", scene("{ \"name\": \"a\", " + kLattice + " }, { \"name\": \"a\", " + kLattice + " }"),
                  "/bodies/1/name", "unique name"},
         BadInput{"format", R"({ "format": "pbdeform/scene@9" })", "/format", "pbdeform/scene@1"},
-        BadInput{"not_yet", R"({ "colliders": [ { "type": "mesh", "mesh": "ramp.obj" } ] })", "/colliders/0/type", "not supported yet"},
+        BadInput{"missing_mesh_file", R"({ "colliders": [ { "type": "mesh", "mesh": "ramp.obj" } ] })", "/colliders/0/mesh", "cannot load"},
         BadInput{"missing_mesh", scene("{ " + kLattice + R"(, "skin": { "mesh": "nowhere.obj" } })"), "/bodies/0/skin/mesh",
                  "cannot load 'nowhere.obj'"},
         BadInput{"broken_mesh", scene(R"({ "mesh_cage": { "mesh": "broken.obj", "spacing": 0.1 } })"), "/bodies/0/mesh_cage/mesh",

@@ -180,7 +180,7 @@ INSTANTIATE_TEST_SUITE_P(
         BadCase{"skin_missing_mesh", body(R"(, "skin": { "mesh": "x.obj" })"), "/bodies/0/skin/mesh", "cannot load 'x.obj': "},
         BadCase{"plastic_no_yield", body(R"(, "links": { "neighbourhood": 6, "plastic": { "max": 0.1 } })"), "/bodies/0/links/plastic/yield", "missing key"},
         BadCase{"break_negative", body(R"(, "links": { "neighbourhood": 6, "break": -0.5 })"), "/bodies/0/links/break", "> 0"},
-        BadCase{"later_mesh_collider", R"({ "colliders": [ { "type": "mesh", "mesh": "a.obj" } ] })", "/colliders/0/type", "not supported yet"},
+        BadCase{"mesh_collider_missing_file", R"({ "colliders": [ { "type": "mesh", "mesh": "a.obj" } ] })", "/colliders/0/mesh", "cannot load"},
         BadCase{"spacing_beyond_float", R"({ "bodies": [ { "lattice": { "min": [0,0,0], "max": [0,0,0], "spacing": 1e99 } } ] })",
                 "/bodies/0/lattice/spacing", "within float range"},
         BadCase{"spacing_below_float", R"({ "bodies": [ { "lattice": { "min": [0,0,0], "max": [0,0,0], "spacing": 1e-99 } } ] })",

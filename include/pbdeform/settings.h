@@ -133,7 +133,13 @@ struct Capsule {
     Vec3 a{0, 0, 0}, b{0, 1, 0};
     float radius = 0.1f;
 };
-using Shape = std::variant<Plane, Sphere, Box, Capsule>;
+// A static triangle mesh (fixed colliders only). Closed meshes have an inside; open ones a
+// front side (the side their triangles' normals, counter-clockwise winding, face).
+struct TriangleMesh {
+    std::vector<Vec3> positions;
+    std::vector<std::uint32_t> indices;  // 3 per triangle
+};
+using Shape = std::variant<Plane, Sphere, Box, Capsule, TriangleMesh>;
 
 // How a collider moves. fixed: never. dynamic: a rigid body with mass and inertia, moved by
 // gravity and contacts, pushing soft bodies back (two-way). kinematic: moves at its set

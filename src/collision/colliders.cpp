@@ -26,6 +26,7 @@ const char* validate_shape(const Shape& shape) {
             if (!std::isfinite(n) || std::fabs(n - 1) > 1e-3f) return "box rotation must be a unit quaternion";
             return nullptr;
         }
+        const char* operator()(const TriangleMesh& m) const { return validate_mesh(m); }
         const char* operator()(const Capsule& c) const {
             if (!is_finite(c.a) || !is_finite(c.b)) return "capsule end points must be finite";
             if (!(c.radius > 0) || !std::isfinite(c.radius)) return "capsule radius must be > 0";
@@ -35,7 +36,7 @@ const char* validate_shape(const Shape& shape) {
     return std::visit(V{}, shape);
 }
 
-ColliderRt make_collider(const ColliderSettings& s) {
+ColliderRt make_collider(const ColliderSettings& s, const MeshBvh* mesh) {
     ColliderRt c;
     c.friction = s.friction;
     c.restitution = s.restitution;
@@ -64,6 +65,11 @@ ColliderRt make_collider(const ColliderSettings& s) {
                    std::fabs(r.m[i][2]) * b->half_extents.z;
         c.bounds_min = b->center - e;
         c.bounds_max = b->center + e;
+    } else if (std::holds_alternative<TriangleMesh>(s.shape) && mesh) {
+        c.type = ShapeType::mesh;
+        c.mesh = mesh;
+        c.bounds_min = c.mesh->bounds_min();
+        c.bounds_max = c.mesh->bounds_max();
     } else if (auto* cp = std::get_if<Capsule>(&s.shape)) {
         c.type = ShapeType::capsule;
         c.a = cp->a;
@@ -99,6 +105,10 @@ SurfacePoint closest_surface(const ColliderRt& c, Vec3 p) {
         case ShapeType::capsule: {
             float t = std::clamp(dot(p - c.a, c.ab) * c.inv_ab2, 0.0f, 1.0f);
             return from_centre(p, c.a + t * c.ab, c.radius);
+        }
+        case ShapeType::mesh: {
+            const MeshBvh::Hit hit = c.mesh->closest(p);
+            return {hit.distance, hit.normal};
         }
         case ShapeType::box: {
             Vec3 local = rotate(conjugate(c.rotation), p - c.center);

@@ -4,11 +4,12 @@
 
 #include <cstdint>
 
+#include "collision/mesh_bvh.h"
 #include "pbdeform/settings.h"
 
 namespace pbdeform::collision {
 
-enum class ShapeType : std::uint8_t { plane, sphere, box, capsule };
+enum class ShapeType : std::uint8_t { plane, sphere, box, capsule, mesh };
 
 struct ColliderRt {
     ShapeType type = ShapeType::plane;
@@ -22,10 +23,12 @@ struct ColliderRt {
     float radius = 0;      // sphere, capsule
     Vec3 bounds_min{}, bounds_max{};  // world bounds (plane: unbounded)
     float friction = 0.5f, restitution = 0;
+    const MeshBvh* mesh = nullptr;  // mesh: owned by the World (kept trivially copyable)
 };
 
-// Builds the runtime form; the shape must have passed validate_shape.
-ColliderRt make_collider(const ColliderSettings& s);
+// Builds the runtime form; the shape must have passed validate_shape. A mesh shape needs
+// its hierarchy built beforehand (MeshBvh), owned by the caller and outliving the collider.
+ColliderRt make_collider(const ColliderSettings& s, const MeshBvh* mesh = nullptr);
 
 // nullptr when valid, else what is wrong.
 const char* validate_shape(const Shape& shape);

@@ -56,6 +56,8 @@ void solve_contacts(P4* x, const P4* x_prev, const Vec3* v, const ParticleMateri
                     s = {dot(pos - surface, entry.normal), entry.normal};
                 }
             }
+            // An open mesh has a front only: a particle well behind it is just elsewhere.
+            if (c.type == ShapeType::mesh && !c.mesh->closed() && s.distance < -2 * r) continue;
             float depth = r - s.distance;
             if (!(depth > 0)) continue;
             const std::uint32_t body = mat.body[i];
@@ -112,8 +114,9 @@ float max_penetration(const P4* x, const float* radius, const std::vector<Collid
         Vec3 pos = xyz(x[i]);
         for (const ColliderRt& c : colliders) {
             if (!may_touch(c, pos, radius[i])) continue;
-            float depth = radius[i] - closest_surface(c, pos).distance;
-            worst = std::max(worst, depth);
+            const float distance = closest_surface(c, pos).distance;
+            if (c.type == ShapeType::mesh && !c.mesh->closed() && distance < -2 * radius[i]) continue;
+            worst = std::max(worst, radius[i] - distance);
         }
     }
     return worst;

@@ -42,7 +42,8 @@ Vec3 bounds_extent(const Rigid& b) {
             Vec3 h = rotate(b.q, {0, b.capsule_half, 0});
             return Vec3{std::fabs(h.x), std::fabs(h.y), std::fabs(h.z)} + Vec3{s.radius, s.radius, s.radius};
         }
-        case ShapeType::plane: break;
+        case ShapeType::plane:
+        case ShapeType::mesh: break;
     }
     return {};
 }
@@ -106,7 +107,8 @@ void refresh_shape(Rigid& b) {
             s.ab = h * 2.0f;
             break;
         }
-        case ShapeType::plane: return;
+        case ShapeType::plane:
+        case ShapeType::mesh: return;
     }
     Vec3 e = bounds_extent(b);
     s.bounds_min = p - e;

@@ -291,8 +291,10 @@ void World::restore_snapshot(std::span<const std::byte> snapshot) {
     d.body_damping_factor = rd.get_vec<float>(s.bodies.size());
     d.fixed = rd.get_vec<collision::ColliderRt>(s.fixed.size());
     d.rigids = rd.get_vec<collision::Rigid>(s.rigids.size());
-    for (std::size_t i = 0; i < d.fixed.size(); ++i)
+    for (std::size_t i = 0; i < d.fixed.size(); ++i) {
         if (d.fixed[i].type != s.fixed[i].type) refuse("a fixed collider has another shape than in this world");
+        d.fixed[i].mesh = s.fixed[i].mesh;  // this world's own mesh hierarchy, not the saved address
+    }
     for (std::size_t i = 0; i < d.rigids.size(); ++i)
         if (d.rigids[i].shape.type != s.rigids[i].shape.type || d.rigids[i].motion != s.rigids[i].motion)
             refuse("a moving collider has another shape or motion than in this world");

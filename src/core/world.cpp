@@ -32,6 +32,15 @@ std::uint64_t splitmix64(std::uint64_t& s) {
 
 [[noreturn]] void fail(const std::string& what) { throw std::invalid_argument(what); }
 
+// The rigid-contact scratch at its largest, so step() never grows it (issue 8: no
+// allocation in step): a particle-rigid record per particle and rigid body, up to 8 corner
+// records per rigid body and fixed collider, every particle a candidate.
+void reserve_rigid_scratch(World::State& s) {
+    s.rigid_scratch.candidates.reserve(s.x.size());
+    if (s.rigid_scratch.slot.size() < s.x.size()) s.rigid_scratch.slot.resize(s.x.size(), -1);
+    s.rigid_contacts.reserve(s.rigids.size() * (s.x.size() + 8 * s.fixed.size()));
+}
+
 double ms_since(std::chrono::steady_clock::time_point t0) {
     return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
@@ -360,6 +369,7 @@ BodyId World::add_body(const BodySettings& body) {
     s.rebuild_adjacency();
     s.materials.add_body(body, s.bodies.back().first, {s.mass.end() - std::ptrdiff_t(n), s.mass.end()}, s.x.size());
     s.contacts.list.reserve(s.x.size());
+    reserve_rigid_scratch(s);
     s.min_radius = s.bodies.size() == 1 ? body.radius : std::min(s.min_radius, body.radius);
     return {index, s.bodies.back().generation};
 }
@@ -371,6 +381,8 @@ ColliderId World::add_collider(const ColliderSettings& collider) {
     if (!(collider.restitution >= 0 && collider.restitution <= 1)) fail("collider restitution must be in [0, 1]");
     const bool plane = std::holds_alternative<Plane>(collider.shape);
     if (plane && collider.motion != Motion::fixed) fail("a plane collider cannot move");
+    if (std::holds_alternative<TriangleMesh>(collider.shape) && collider.motion != Motion::fixed)
+        fail("a mesh collider cannot move");
     if (collider.motion == Motion::dynamic && (!(collider.mass > 0) || !std::isfinite(collider.mass)))
         fail("a dynamic collider needs a mass > 0");
     if (!is_finite(collider.velocity) || !is_finite(collider.angular_velocity)) fail("collider velocities must be finite");
@@ -379,12 +391,18 @@ ColliderId World::add_collider(const ColliderSettings& collider) {
     s.collider_settings.push_back(collider);
     if (collider.motion == Motion::fixed) {
         s.collider_slot.push_back({false, std::uint32_t(s.fixed.size())});
-        s.fixed.push_back(collision::make_collider(collider));
+        const collision::MeshBvh* bvh = nullptr;
+        if (auto* m = std::get_if<TriangleMesh>(&collider.shape)) {
+            s.meshes.push_back(std::make_unique<collision::MeshBvh>(*m));
+            bvh = s.meshes.back().get();
+        }
+        s.fixed.push_back(collision::make_collider(collider, bvh));
     } else {
         s.collider_slot.push_back({true, std::uint32_t(s.rigids.size())});
         s.rigids.push_back(collision::make_rigid(collider));
     }
     s.collider_generation.push_back(1);
+    reserve_rigid_scratch(s);
     return {std::uint32_t(s.collider_settings.size() - 1), 1};
 }
 

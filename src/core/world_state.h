@@ -6,6 +6,7 @@
 
 #include <cstdint>
 #include <limits>
+#include <memory>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -76,6 +77,7 @@ struct World::State {
     std::vector<ColliderSlot> collider_slot;
     std::vector<std::uint32_t> collider_generation;
     std::vector<collision::ColliderRt> fixed;
+    std::vector<std::unique_ptr<collision::MeshBvh>> meshes;  // hierarchies of mesh colliders
     std::vector<collision::Rigid> rigids;
     collision::ContactBuffer contacts;
     std::vector<collision::RigidContact> rigid_contacts;

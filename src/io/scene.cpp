@@ -410,7 +410,7 @@ void read_body(Reader& r, const json& v, const std::string& ptr, std::size_t ind
             r.required(l, p, "max", "an array of 3 numbers", [&](const json& x, const std::string& q) { mx = r.vec3(x, q); });
             // Checked in float, as the lattice uses it: 1e99 became inf and 1e-99 became 0 there,
             // and cage::lattice threw out of the loader (found by fuzz_scene).
-            auto positive_float = [](double v) { return float(v) > 0 && std::isfinite(float(v)); };
+            auto positive_float = [](double x_) { return float(x_) > 0 && std::isfinite(float(x_)); };
             r.required(l, p, "spacing", "a spacing in metres > 0", [&](const json& x, const std::string& q) {
                 sp = r.number(x, q, "a spacing in metres > 0 (and within float range)", positive_float);
             });
@@ -649,7 +649,8 @@ void read_motion(Reader& r, const json& v, const std::string& ptr, ColliderSetti
     });
 }
 
-void read_collider(Reader& r, const json& v, const std::string& ptr, SceneCollider& c) {
+void read_collider(Reader& r, const json& v, const std::string& ptr, const std::filesystem::path& base_dir,
+                   SceneCollider& c) {
     if (!v.is_object()) return r.error(ptr, "expected an object, found " + describe(v));
     auto t = v.find("type");
     if (t == v.end()) return r.error(Reader::child(ptr, "type"), "missing key; expected \"plane\", \"sphere\", \"box\", \"capsule\" or \"mesh\"");
@@ -722,7 +723,16 @@ void read_collider(Reader& r, const json& v, const std::string& ptr, SceneCollid
         radius(cp.radius);
         c.settings.shape = cp;
     } else if (c.type == "mesh") {
-        return r.error(Reader::child(ptr, "type"), "mesh colliders are not supported yet (issue 3); use plane, sphere, box or capsule");
+        if (!r.object(v, ptr, {{"type", "mesh", "friction", "restitution"}})) return;
+        TriangleMesh tm;
+        r.required(v, ptr, "mesh", "the path of a mesh file (.obj, .gltf or .glb)", [&](const json& x, const std::string& p) {
+            std::filesystem::path resolved;
+            if (auto mesh = read_mesh(r, x, p, base_dir, resolved)) {
+                tm.positions = std::move(mesh->positions);
+                tm.indices = std::move(mesh->indices);
+            }
+        });
+        c.settings.shape = std::move(tm);
     } else {
         return r.error(Reader::child(ptr, "type"), "expected \"plane\", \"sphere\", \"box\", \"capsule\" or \"mesh\", found " + describe(*t));
     }
@@ -794,7 +804,7 @@ SceneResult parse_scene(std::string_view text, const std::string& file, const st
         if (!x.is_array()) return r.error(p, "expected an array of colliders, found " + describe(x));
         for (std::size_t i = 0; i < x.size(); ++i) {
             SceneCollider c;
-            read_collider(r, x[i], Reader::child(p, i), c);
+            read_collider(r, x[i], Reader::child(p, i), base_dir, c);
             scene.colliders.push_back(std::move(c));
         }
     });
