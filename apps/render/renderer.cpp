@@ -332,6 +332,14 @@ void Renderer::add_world(const World& world, std::span<const Skin* const> skins,
             sphere(st.position, s->radius, col);
         } else if (auto* b = std::get_if<Box>(&cs.shape)) {
             box(st.position, b->half_extents, st.rotation, col);
+        } else if (auto* m = std::get_if<TriangleMesh>(&cs.shape)) {
+            // Flat-shaded: each triangle with its face normal.
+            for (std::size_t t = 0; t + 2 < m->indices.size(); t += 3) {
+                const Vec3 p0 = m->positions[m->indices[t]], p1 = m->positions[m->indices[t + 1]];
+                const Vec3 p2 = m->positions[m->indices[t + 2]];
+                const Vec3 n = normalize(cross(p1 - p0, p2 - p0));
+                triangle(p0, p1, p2, n, n, n, col);
+            }
         } else if (auto* c = std::get_if<Capsule>(&cs.shape)) {
             if (cs.motion == Motion::fixed) {
                 capsule(c->a, c->b, c->radius, col);

@@ -101,14 +101,8 @@ __attribute__((target("avx512f,avx512vl,avx512dq"))) void project_avx512(
     std::size_t begin, std::size_t end) {
     const __m256 vinv_h2 = _mm256_set1_ps(inv_h2), one = _mm256_set1_ps(1.0f), zero = _mm256_setzero_ps();
     const __m256 tiny = _mm256_set1_ps(1e-12f), sign = _mm256_set1_ps(-0.0f);
-    constexpr std::size_t kAhead = 64;
     std::size_t k = begin;
     for (; k + 8 <= end; k += 8) {
-        if (k + 8 + kAhead <= end)
-            for (int i = 0; i < 8; ++i) {
-                _mm_prefetch(reinterpret_cast<const char*>(&x[ia[k + kAhead + i]]), _MM_HINT_T0);
-                _mm_prefetch(reinterpret_cast<const char*>(&x[ib[k + kAhead + i]]), _MM_HINT_T0);
-            }
         Rows8 p, q;
         load8(x, ia + k, p), load8(x, ib + k, q);
         // The inverse mass is the low half of each record's fourth double.

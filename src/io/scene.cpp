@@ -380,7 +380,8 @@ void read_body(Reader& r, const json& v, const std::string& ptr, std::size_t ind
                BodySettings& b, std::optional<SkinDesc>& skin, std::optional<MeshCageDesc>& mesh_cage) {
     if (!r.object(v, ptr,
                   {{"name", "lattice", "particles", "mesh_cage", "mass", "radius", "velocity", "friction", "restitution",
-                    "damping", "pin", "fixed", "links", "skin", "tets", "shape_matching"}}))
+                    "damping", "pin", "fixed", "links", "skin", "tets", "shape_matching", "self_collision",
+                    "collide_with_bodies"}}))
         return;
     const std::size_t errors_before = r.error_count();
     b.name = "body" + std::to_string(index);
@@ -506,6 +507,11 @@ void read_body(Reader& r, const json& v, const std::string& ptr, std::size_t ind
     r.optional(v, ptr, "damping", [&](const json& x, const std::string& p) {
         set_float(r, x, p, b.damping, "a damping rate in 1/s >= 0", non_negative);
     });
+    for (const char* key : {"self_collision", "collide_with_bodies"})
+        r.optional(v, ptr, key, [&](const json& x, const std::string& p) {
+            if (!x.is_boolean()) return r.error(p, "expected true or false, found " + describe(x));
+            (std::string(key) == "self_collision" ? b.self_collision : b.collide_with_bodies) = x.get<bool>();
+        });
 
     if (shape_ok && (is_lattice || is_mesh_cage)) {
         int hood = 0;
