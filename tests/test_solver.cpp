@@ -214,3 +214,49 @@ TEST(Solver, MisuseThrowsAndLeavesTheWorldUntouched) {
     EXPECT_EQ(w.positions(id), before);
     EXPECT_EQ(w.time(), 0.0);
 }
+
+TEST(Solver, MaterialSettersChangeAHangingSpringAndItsYield) {
+    World w({.substeps = 10});
+    BodySettings b;
+    b.name = "spring";
+    b.cage.positions = {{0, 1, 0}, {0, 0.5f, 0}};
+    b.cage.masses = {1.0f, 0.5f};
+    b.cage.links = {{0, 1}};
+    b.fixed = {0};
+    b.link_compliance = 1e-3f;
+    b.damping = 4.0f;
+    auto id = w.add_body(b);
+    for (int f = 0; f < 300; ++f) w.step(1.0f / 60);
+    EXPECT_NEAR(0.5f - w.position(id, 1).y, 0.5f * 9.81f * 1e-3f, 1e-4f);
+    w.set_link_compliance(id, 4e-3f);
+    for (int f = 0; f < 300; ++f) w.step(1.0f / 60);
+    EXPECT_NEAR(0.5f - w.position(id, 1).y, 0.5f * 9.81f * 4e-3f, 4e-4f);
+    // A yield below the spring's strain (0.0392 / 0.5 = 7.8%) makes the stretch permanent.
+    w.set_link_yield(id, 0.01f);
+    for (int f = 0; f < 60; ++f) w.step(1.0f / 60);
+    EXPECT_GT(w.link_rest_lengths(id)[0], 0.52f);
+    EXPECT_THROW(w.set_link_compliance(id, -1), std::invalid_argument);
+    EXPECT_THROW(w.set_link_yield(BodyId{}, 0.1f), std::invalid_argument);
+}
+
+TEST(Solver, AttachmentHoldsAParticleAtItsComplianceSag) {
+    World w({.substeps = 10});
+    BodySettings b;
+    b.name = "p";
+    b.cage.positions = {{0, 0, 0}};
+    b.mass = 0.5f;
+    b.damping = 4.0f;
+    auto id = w.add_body(b);
+    const float alpha = 2e-3f;
+    w.set_attachment(id, 0, {0, 1, 0}, alpha);
+    for (int f = 0; f < 600; ++f) w.step(1.0f / 60);
+    // Static balance of weight and the attachment: sag m g alpha below the target.
+    EXPECT_NEAR(1 - w.position(id, 0).y, 0.5f * 9.81f * alpha, 0.02f * 0.5f * 9.81f * alpha);
+    w.set_attachment(id, 0, {0.3f, 1, 0}, alpha);  // moving the target drags it along
+    for (int f = 0; f < 600; ++f) w.step(1.0f / 60);
+    EXPECT_NEAR(w.position(id, 0).x, 0.3f, 1e-3f);
+    w.clear_attachments();
+    for (int f = 0; f < 30; ++f) w.step(1.0f / 60);
+    EXPECT_LT(w.position(id, 0).y, 0.9f);  // released, it falls
+    EXPECT_THROW(w.set_attachment(id, 1, {0, 0, 0}, 0), std::invalid_argument);
+}

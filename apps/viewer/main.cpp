@@ -132,6 +132,7 @@ struct Viewer {
     bool playing = true, step_once = false;
     float speed = 1.0f;  // slow motion: simulated seconds per displayed frame / dt
     int substeps = 10, iterations = 1;
+    float compliance = 1e-5f, yield = 0;  // the material sliders, applied when moved
     float ball_speed = 12.0f, ball_radius = 0.12f, ball_mass = 3.0f;
     int balls = 0;
     std::optional<Grab> grab;
@@ -205,30 +206,12 @@ struct Viewer {
         World& world = view->world();
         const float dt = view->scene().solver.dt * speed;
         const auto t0 = std::chrono::steady_clock::now();
-        if (!grab) {
-            view->step(dt);
-            timings = world.last_step_timings();
-        } else {
-            // Dragging: the frame runs as its substeps, one step(h) each (the same solver
-            // steps), and before each the grabbed particle is led part of the way to the
-            // cursor with its velocity cleared: a stiff, damped pull that the body follows
-            // through its links. (World has no attachment constraint to do it inside step.)
-            const int n = world.settings().substeps;
-            world.set_substeps(1);
-            timings = {};
-            for (int i = 0; i < n; ++i) {
-                const Vec3 p = world.position(grab->body, grab->particle);
-                world.set_position(grab->body, grab->particle, p + (grab->target - p) * 0.3f, true);
-                world.step(dt / float(n));
-                view->collect_events();
-                const StepTimings& t = world.last_step_timings();
-                timings.constraints_ms += t.constraints_ms;
-                timings.collision_ms += t.collision_ms;
-                timings.integrate_ms += t.integrate_ms;
-            }
-            world.set_substeps(n);
-            view->update_skins();
-        }
+        // Dragging: an attachment constraint (compliance 1e-4 m/N) pulls the grabbed particle
+        // toward the cursor inside every substep; the body follows through its links.
+        world.clear_attachments();
+        if (grab) world.set_attachment(grab->body, grab->particle, grab->target, 1e-4f);
+        view->step(dt);
+        timings = world.last_step_timings();
         step_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     }
 
@@ -264,6 +247,15 @@ struct Viewer {
         ImGui::SliderFloat("speed", &speed, 0.05f, 1.0f, "%.2fx");
         if (ImGui::SliderInt("substeps", &substeps, 1, 100)) view->world().set_substeps(substeps);
         if (ImGui::SliderInt("iterations", &iterations, 1, 10)) view->world().set_iterations(iterations);
+        if (ImGui::CollapsingHeader("material (all bodies)")) {
+            // Applied to every body's links from now on; reset restores the scene's values.
+            if (ImGui::SliderFloat("link compliance", &compliance, 1e-8f, 1e-2f, "%.1e", ImGuiSliderFlags_Logarithmic))
+                for (std::size_t b = 0; b < view->world().body_count(); ++b)
+                    view->world().set_link_compliance(view->world().body_at(b), compliance);
+            if (ImGui::SliderFloat("link yield (0: elastic)", &yield, 0.0f, 0.2f, "%.3f"))
+                for (std::size_t b = 0; b < view->world().body_count(); ++b)
+                    view->world().set_link_yield(view->world().body_at(b), yield);
+        }
 
         if (ImGui::CollapsingHeader("draw", ImGuiTreeNodeFlags_DefaultOpen)) {
             ImGui::Checkbox("skins", &options.skins);

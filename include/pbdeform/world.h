@@ -76,6 +76,16 @@ public:
     void set_executor(TaskExecutor* executor);
     void set_substeps(int substeps);
     void set_iterations(int iterations);
+    // Change a body's material while it runs (the viewer's sliders): every link's compliance
+    // (m/N), and the yield strain of link plasticity (0: purely elastic from now on; plastic
+    // rest lengths taken on so far stay).
+    void set_link_compliance(BodyId id, float compliance);
+    // Pull a particle toward a target with an XPBD constraint of this compliance (m/N; 0 =
+    // rigid), applied every substep until cleared: a mouse drag, a hook. Setting it again for
+    // the same particle moves the target.
+    void set_attachment(BodyId id, std::uint32_t particle, Vec3 target, float compliance);
+    void clear_attachments();
+    void set_link_yield(BodyId id, float yield);
     const WorldSettings& settings() const;
 
     // Queries.

@@ -219,6 +219,14 @@ void World::State::substep(float h, double t_start) {
                                              rigid_scratch, rigid_contacts, it == 0);
             collision::solve_rigid_fixed(rigids[r], r, fixed, h, rigid_contacts, it == 0);
         }
+        // Attachments: C = |x - target| with compliance, before the pins, which still win.
+        for (const auto& a : attachments) {
+            P4& p = x[a.particle];
+            const Vec3 d{float(p.x - double(a.target.x)), float(p.y - double(a.target.y)), float(p.z - double(a.target.z))};
+            const float len = length(d);
+            const float denom = p.w + a.compliance * inv_h2;
+            if (len > 1e-9f && denom > 0) add_xyz(p, d * (-p.w * len / denom / len));
+        }
         constraints::apply_pins(x.data(), pins);
         timings.collision_ms += ms_since(c1);
     }
@@ -449,6 +457,50 @@ void World::set_iterations(int iterations) {
     if (iterations < 1) fail("iterations must be >= 1");
     s_->settings.iterations = iterations;
 }
+void World::set_attachment(BodyId id, std::uint32_t particle, Vec3 target, float compliance) {
+    s_->not_while_stepping("set_attachment");
+    const auto& b = s_->body(id);
+    if (particle >= b.count) fail("set_attachment: particle index out of range");
+    if (!is_finite(target)) fail("set_attachment: target must be finite");
+    if (!(compliance >= 0) || !std::isfinite(compliance)) fail("set_attachment: compliance must be >= 0");
+    const std::uint32_t global = b.first + particle;
+    for (auto& a : s_->attachments)
+        if (a.particle == global) {
+            a.target = target, a.compliance = compliance;
+            return;
+        }
+    s_->attachments.push_back({global, target, compliance});
+}
+
+void World::clear_attachments() {
+    s_->not_while_stepping("clear_attachments");
+    s_->attachments.clear();
+}
+
+void World::set_link_compliance(BodyId id, float compliance) {
+    s_->not_while_stepping("set_link_compliance");
+    if (!(compliance >= 0) || !std::isfinite(compliance)) fail("link compliance must be a finite number >= 0");
+    auto& b = const_cast<State::BodyRec&>(s_->body(id));
+    b.settings.link_compliance = compliance;
+    for (std::uint32_t slot : b.link_slot)
+        if (slot != UINT32_MAX) s_->links.compliance[slot] = compliance;
+}
+
+void World::set_link_yield(BodyId id, float yield) {
+    s_->not_while_stepping("set_link_yield");
+    if (!(yield >= 0) || !std::isfinite(yield)) fail("link yield must be a finite strain >= 0 (0: elastic)");
+    auto& b = const_cast<State::BodyRec&>(s_->body(id));
+    b.settings.plastic.enabled = yield > 0;
+    if (yield > 0) b.settings.plastic.yield = yield;
+    const float inf = std::numeric_limits<float>::infinity();
+    for (std::uint32_t slot : b.link_slot) {
+        if (slot == UINT32_MAX) continue;
+        s_->links.yield[slot] = yield > 0 ? yield : inf;
+        s_->links.max_plastic[slot] = yield > 0 ? b.settings.plastic.max : 0.0f;
+    }
+    s_->any_plasticity = s_->any_plasticity || yield > 0;
+}
+
 const WorldSettings& World::settings() const { return s_->settings; }
 double World::time() const { return s_->time; }
 std::size_t World::body_count() const { return s_->bodies.size(); }

@@ -47,6 +47,14 @@ struct World::State {
     }
 
     constraints::PinArrays pins;
+    // Attachments to moving targets (a user's drag): input set between steps, so not part of
+    // snapshots.
+    struct Attachment {
+        std::uint32_t particle;  // global index
+        Vec3 target;
+        float compliance;
+    };
+    std::vector<Attachment> attachments;
 
     // Permanent deformation: creep rates per link slot and exp(-rate h) cached for one h.
     bool any_plasticity = false;
