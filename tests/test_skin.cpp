@@ -14,6 +14,7 @@
 #include "pbdeform/mesh.h"
 #include "pbdeform/rotation.h"
 #include "pbdeform/skin.h"
+#include "test_util.h"
 
 // Counts heap allocations so a test can check that Skin::update (and World::step, in
 // test_speed.cpp) makes none. Replacing the global operator new is program-wide; it only
@@ -38,24 +39,7 @@ namespace {
 
 using namespace pbdeform;
 
-// Runs each parallel_for on two std::threads: the first half of the grain-sized chunks
-// here, the second half on a helper thread.
-class TwoThreadExecutor final : public TaskExecutor {
-public:
-    void parallel_for(std::size_t count, std::size_t grain,
-                      const std::function<void(std::size_t, std::size_t)>& body) override {
-        if (count == 0) return;
-        grain = std::max<std::size_t>(grain, 1);
-        const std::size_t chunks = (count + grain - 1) / grain;
-        const std::size_t split = std::min(count, (chunks + 1) / 2 * grain);
-        std::thread helper([&] {
-            for (std::size_t b = split; b < count; b += grain) body(b, std::min(count, b + grain));
-        });
-        for (std::size_t b = 0; b < split; b += grain) body(b, std::min(split, b + grain));
-        helper.join();
-    }
-    int workers() const override { return 2; }
-};
+using TwoThreadExecutor = pbdeform::test::TwoThreadExecutor;
 
 struct Lattice {
     std::vector<Vec3> positions;

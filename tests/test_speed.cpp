@@ -90,24 +90,7 @@ TEST(LinkKernel, InstructionSetPathsAgreeBitForBit) {
     }
 }
 
-// Two real threads on every parallel_for, whatever the machine: the first half of the
-// chunks here, the second on a helper thread started per call.
-class TwoThreads final : public TaskExecutor {
-public:
-    void parallel_for(std::size_t count, std::size_t grain,
-                      const std::function<void(std::size_t, std::size_t)>& body) override {
-        if (count == 0) return;
-        grain = std::max<std::size_t>(grain, 1);
-        const std::size_t chunks = (count + grain - 1) / grain;
-        const std::size_t split = std::min(count, (chunks + 1) / 2 * grain);
-        std::thread helper([&] {
-            for (std::size_t b = split; b < count; b += grain) body(b, std::min(count, b + grain));
-        });
-        for (std::size_t b = 0; b < split; b += grain) body(b, std::min(split, b + grain));
-        helper.join();
-    }
-    int workers() const override { return 2; }
-};
+using TwoThreads = pbdeform::test::TwoThreadExecutor;
 
 // Cube-16 (about 450 links a colour, enough for the one-region parallel sweep) hit by a
 // dynamic ball, so contacts, the rigid body and the sweep all run.

@@ -1,10 +1,14 @@
 // Shared helpers for the physics tests.
 #pragma once
 
+#include <algorithm>
 #include <cmath>
+#include <functional>
+#include <thread>
 #include <vector>
 
 #include "pbdeform/cage.h"
+#include "pbdeform/executor.h"
 #include "pbdeform/world.h"
 
 namespace pbdeform::test {
@@ -44,6 +48,25 @@ inline int inverted_cells(const std::vector<Vec3>& x, std::array<int, 3> dims) {
             }
     return bad;
 }
+
+// Runs each parallel_for on two std::threads whatever the machine: the first half of the
+// grain-sized chunks here, the second half on a helper thread started per call.
+class TwoThreadExecutor final : public TaskExecutor {
+public:
+    void parallel_for(std::size_t count, std::size_t grain,
+                      const std::function<void(std::size_t, std::size_t)>& body) override {
+        if (count == 0) return;
+        grain = std::max<std::size_t>(grain, 1);
+        const std::size_t chunks = (count + grain - 1) / grain;
+        const std::size_t split = std::min(count, (chunks + 1) / 2 * grain);
+        std::thread helper([&] {
+            for (std::size_t b = split; b < count; b += grain) body(b, std::min(count, b + grain));
+        });
+        for (std::size_t b = 0; b < split; b += grain) body(b, std::min(split, b + grain));
+        helper.join();
+    }
+    int workers() const override { return 2; }
+};
 
 inline bool all_finite(const std::vector<Vec3>& x) {
     for (auto& p : x)
