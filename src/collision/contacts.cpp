@@ -16,13 +16,16 @@ float filtered_normal(float memory, float depth) { return memory > 0 ? 0.5f * (m
 void solve_contacts(P4* x, const P4* x_prev, const Vec3* v, const ParticleMaterial& mat,
                     const std::vector<ColliderRt>& colliders, std::size_t begin, std::size_t end,
                     ContactBuffer& contacts, bool ccd) {
+    // Only non-plane colliders can be crossed within a substep.
+    bool thin = false;
+    for (const ColliderRt& c : colliders) thin = thin || c.type != ShapeType::plane;
     for (std::size_t i = begin; i < end; ++i) {
         P4& p = x[i];
         if (p.w == 0) continue;
         const float r = mat.radius[i];
         // A particle that moved more than half its radius could have crossed a thin
         // collider: stop it where its swept sphere first enters one.
-        if (ccd) {
+        if (ccd && thin) {
             const Vec3 from = xyz(x_prev[i]), step = diff(p, x_prev[i]);
             if (length2(step) > 0.25f * r * r) {
                 float first = 2;
@@ -42,9 +45,18 @@ void solve_contacts(P4* x, const P4* x_prev, const Vec3* v, const ParticleMateri
             }
         }
         for (const ColliderRt& c : colliders) {
-            Vec3 pos = xyz(p);
-            if (!may_touch(c, pos, r)) continue;
-            SurfacePoint s = closest_surface(c, pos);
+            SurfacePoint s{0, {}};
+            if (c.type == ShapeType::plane) {
+                // The common case, inline and in double: most particles are far above it.
+                const float dist = float(double(c.normal.x) * p.x + double(c.normal.y) * p.y + double(c.normal.z) * p.z -
+                                         double(c.offset));
+                if (!(dist < r)) continue;
+                s = {dist, c.normal};
+            } else {
+                const Vec3 pos = xyz(p);
+                if (!may_touch(c, pos, r)) continue;
+                s = closest_surface(c, pos);
+            }
             if (s.distance < 0 && c.type != ShapeType::plane) {
                 // The centre is inside: leave through the face it came in by, found from where
                 // it was at the substep's start. The nearest face sends a particle pressed past
@@ -53,7 +65,7 @@ void solve_contacts(P4* x, const P4* x_prev, const Vec3* v, const ParticleMateri
                 const SurfacePoint entry = closest_surface(c, from);
                 if (entry.distance >= 0) {
                     const Vec3 surface = from - entry.normal * entry.distance;
-                    s = {dot(pos - surface, entry.normal), entry.normal};
+                    s = {dot(xyz(p) - surface, entry.normal), entry.normal};
                 }
             }
             // An open mesh has a front only: a particle well behind it is just elsewhere.

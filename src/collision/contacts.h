@@ -45,15 +45,29 @@ struct ContactBuffer {
     // larger of this substep's correction and the filtered one; it is 0 off contact.
     std::vector<float> normal_memory;
 
+    // Particles of the list before last; their memory is cleared when they left contact.
+    // Unknown (false) at the start and after a snapshot restore: then every particle is
+    // checked once.
+    std::vector<std::uint32_t> previous;
+    bool previous_known = false;
+
     void begin_substep(std::size_t particles) {
         // Bodies only append particles, so indices stay valid when the world grows.
         slot.resize(particles, -1);
         normal_memory.resize(particles, 0.0f);
-        // Forget particles that left contact last substep, then clear the list.
+        // Forget particles that left contact: those of the list before last that are not in
+        // the last one (memory is non-zero only for particles of those two lists).
         for (const Contact& c : list) slot[c.particle] = -2;
-        for (std::size_t i = 0; i < particles; ++i)
-            if (slot[i] == -1) normal_memory[i] = 0;
-        for (const Contact& c : list) slot[c.particle] = -1;
+        if (previous_known) {
+            for (std::uint32_t i : previous)
+                if (slot[i] != -2) normal_memory[i] = 0;
+        } else {
+            for (std::size_t i = 0; i < particles; ++i)
+                if (slot[i] != -2) normal_memory[i] = 0;
+        }
+        previous.clear();
+        for (const Contact& c : list) slot[c.particle] = -1, previous.push_back(c.particle);
+        previous_known = true;
         list.clear();
     }
 };

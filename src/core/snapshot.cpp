@@ -342,6 +342,7 @@ void World::restore_snapshot(std::span<const std::byte> snapshot) {
     s.fixed = std::move(d.fixed), s.rigids = std::move(d.rigids);
     s.contacts.list = std::move(d.contact_list), s.contacts.slot = std::move(d.contact_slot);
     s.contacts.normal_memory = std::move(d.normal_memory);
+    s.contacts.previous.clear(), s.contacts.previous_known = false;  // derived: rebuilt next substep
     s.rigid_contacts.clear();
     MaterialState& ms = s.materials;
     ms.tets.dm_inv = std::move(d.tet_dm_inv), ms.tets.lambda = std::move(d.tet_lambda);
