@@ -27,6 +27,14 @@ TEST(Contact, CubeRestsOnPlaneWithoutSinking) {
     EXPECT_LT(w.max_penetration(), 0.002f);
     EXPECT_NEAR(w.aabb(id).min.y, 0.05f, 0.002f);
     EXPECT_LT(w.kinetic_energy(), 1e-3);
+    // The contacts of the last substep: the 25 bottom particles, pressed along +y.
+    const auto contacts = w.contacts();
+    EXPECT_EQ(contacts.size(), 25u);
+    for (const auto& c : contacts) {
+        EXPECT_NEAR(c.normal.y, 1.0f, 1e-6f);
+        EXPECT_NEAR(c.position.y, 0.05f, 0.002f);
+        EXPECT_GE(c.depth, 0.0f);
+    }
 }
 
 TEST(Contact, CubeRestsOnBoxWithoutSinking) {

@@ -379,6 +379,11 @@ void Renderer::add_world(const World& world, std::span<const Skin* const> skins,
     }
 }
 
+void Renderer::add_contacts(const World& world, const DrawOptions& o) {
+    if (!o.contacts) return;
+    for (const ContactPoint& c : world.contacts()) line(c.position, c.position + c.normal * 0.05f, {40, 170, 60, 255});
+}
+
 void Renderer::add_broken_links(const World& world, std::span<const std::pair<std::size_t, Link>> broken,
                                 const DrawOptions& o) {
     if (!o.broken_links) return;

@@ -25,6 +25,7 @@ struct DrawOptions {
     bool links_over_skin = false;  // links also where a skin is drawn
     bool strain_colours = true;    // links red stretched, blue compressed, grey at rest
     bool broken_links = true;      // torn stubs where links broke (add_broken_links)
+    bool contacts = false;         // contact normals of the last substep (add_contacts)
     float strain_full = 0.05f;     // |strain| drawn in the full colour
     float particle_scale = 0.4f;   // sphere radius / contact radius
     bool colliders = true;
@@ -64,6 +65,8 @@ public:
     // each particle toward the other, so a tear shows as a gap.
     void add_broken_links(const World& world, std::span<const std::pair<std::size_t, Link>> broken,
                           const DrawOptions& options);
+    // A short green line along each contact's normal, from the particle's centre.
+    void add_contacts(const World& world, const DrawOptions& options);
 
     // Draws the queue into the bound framebuffer, viewport (0, 0, width, height).
     void render(const Camera& camera, int width, int height, Rgba background);

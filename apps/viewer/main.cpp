@@ -268,6 +268,8 @@ struct Viewer {
             ImGui::Checkbox("links over skin", &options.links_over_skin);
             ImGui::Checkbox("broken links", &options.broken_links);
             ImGui::SameLine();
+            ImGui::Checkbox("contacts", &options.contacts);
+            ImGui::SameLine();
             ImGui::Checkbox("colliders", &options.colliders);
             ImGui::SameLine();
             ImGui::Checkbox("grid", &options.grid);
@@ -374,6 +376,7 @@ int main(int argc, char** argv) {
 
             renderer.add_world(v.view->world(), v.view->skins(), v.options);
             renderer.add_broken_links(v.view->world(), v.view->broken(), v.options);
+            renderer.add_contacts(v.view->world(), v.options);
             if (v.grab) {
                 const Vec3 p = v.view->world().position(v.grab->body, v.grab->particle);
                 renderer.line(p, v.grab->target, {250, 200, 0, 255});

@@ -51,6 +51,13 @@ struct LinkEvent {
     Kind kind;
 };
 
+// A contact of the last substep, for drawing and debugging.
+struct ContactPoint {
+    Vec3 position;  // the particle's centre
+    Vec3 normal;    // out of the collider, toward the particle
+    float depth;    // penetration corrected in that substep (m)
+};
+
 // Per-frame timings, for benchmarks and the viewer (wall clock, ms).
 struct StepTimings {
     double constraints_ms = 0, collision_ms = 0, integrate_ms = 0;
@@ -117,6 +124,8 @@ public:
     std::size_t broken_link_count() const;
     // Events of the last step() (cleared when the next one starts).
     const std::vector<LinkEvent>& events() const;
+    // The particle contacts of the last substep (fixed and moving colliders).
+    std::vector<ContactPoint> contacts() const;
     Vec3 position(BodyId id, std::uint32_t particle) const;
     Vec3 center_of_mass(BodyId id) const;
     Vec3 linear_momentum(BodyId id) const;

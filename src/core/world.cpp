@@ -628,6 +628,15 @@ std::size_t World::broken_link_count() const {
     return n;
 }
 const std::vector<LinkEvent>& World::events() const { return s_->events; }
+
+std::vector<ContactPoint> World::contacts() const {
+    std::vector<ContactPoint> out;
+    out.reserve(s_->contacts.list.size() + s_->rigid_contacts.size());
+    for (const auto& c : s_->contacts.list) out.push_back({xyz(s_->x[c.particle]), c.normal, c.depth});
+    for (const auto& c : s_->rigid_contacts)
+        if (c.particle >= 0) out.push_back({xyz(s_->x[std::size_t(c.particle)]), c.normal, 0.0f});
+    return out;
+}
 Vec3 World::position(BodyId id, std::uint32_t particle) const {
     const auto& b = s_->body(id);
     if (particle >= b.count) fail("particle index out of range");
