@@ -16,6 +16,7 @@
 #include "pbdeform/cage.h"
 #include "cage/cell_tets.h"
 #include "cage/neighbours.h"
+#include "core/triangle_geometry.h"
 
 namespace pbdeform::cage {
 
@@ -50,27 +51,11 @@ double solid_angle(D3 a, D3 b, D3 c) {
     return 2 * std::atan2(det, den);
 }
 
-// Squared distance from p to a triangle (Ericson, Real-Time Collision Detection, 5.1.5).
+// Squared distance from p to a triangle.
 double distance2(D3 p, const Triangle& t) {
-    const D3 ab = t.b - t.a, ac = t.c - t.a, ap = p - t.a;
-    const double d1 = dot(ab, ap), d2 = dot(ac, ap);
-    auto d2to = [&](D3 q) { return dot(p - q, p - q); };
-    if (d1 <= 0 && d2 <= 0) return d2to(t.a);
-    const D3 bp = p - t.b;
-    const double d3 = dot(ab, bp), d4 = dot(ac, bp);
-    if (d3 >= 0 && d4 <= d3) return d2to(t.b);
-    const double vc = d1 * d4 - d3 * d2;
-    if (vc <= 0 && d1 >= 0 && d3 <= 0) return d2to(t.a + ab * (d1 / (d1 - d3)));
-    const D3 cp = p - t.c;
-    const double d5 = dot(ab, cp), d6 = dot(ac, cp);
-    if (d6 >= 0 && d5 <= d6) return d2to(t.c);
-    const double vb = d5 * d2 - d1 * d6;
-    if (vb <= 0 && d2 >= 0 && d6 <= 0) return d2to(t.a + ac * (d2 / (d2 - d6)));
-    const double va = d3 * d6 - d5 * d4;
-    if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0)
-        return d2to(t.b + (t.c - t.b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6))));
-    const double denom = 1 / (va + vb + vc);
-    return d2to(t.a + ab * (vb * denom) + ac * (vc * denom));
+    int feature = 0;
+    const D3 q = geometry::closest_on_triangle(p, t.a, t.b, t.c, feature);
+    return dot(p - q, p - q);
 }
 
 double box_distance2(D3 p, D3 lo, D3 hi) {

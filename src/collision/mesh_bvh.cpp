@@ -1,4 +1,5 @@
 #include "collision/mesh_bvh.h"
+#include "core/triangle_geometry.h"
 
 #include <algorithm>
 #include <cmath>
@@ -9,29 +10,6 @@
 namespace pbdeform::collision {
 
 namespace {
-
-// Closest point on triangle abc to p (Ericson, Real-Time Collision Detection 5.1.5) and the
-// feature it lies on: 0 face, 1..3 edges ab, bc, ca, 4..6 vertices a, b, c.
-Vec3 closest_on_triangle(Vec3 p, Vec3 a, Vec3 b, Vec3 c, int& feature) {
-    const Vec3 ab = b - a, ac = c - a, ap = p - a;
-    const float d1 = dot(ab, ap), d2 = dot(ac, ap);
-    if (d1 <= 0 && d2 <= 0) return feature = 4, a;
-    const Vec3 bp = p - b;
-    const float d3 = dot(ab, bp), d4 = dot(ac, bp);
-    if (d3 >= 0 && d4 <= d3) return feature = 5, b;
-    const float vc = d1 * d4 - d3 * d2;
-    if (vc <= 0 && d1 >= 0 && d3 <= 0) return feature = 1, a + ab * (d1 / (d1 - d3));
-    const Vec3 cp = p - c;
-    const float d5 = dot(ab, cp), d6 = dot(ac, cp);
-    if (d6 >= 0 && d5 <= d6) return feature = 6, c;
-    const float vb = d5 * d2 - d1 * d6;
-    if (vb <= 0 && d2 >= 0 && d6 <= 0) return feature = 3, a + ac * (d2 / (d2 - d6));
-    const float va = d3 * d6 - d5 * d4;
-    if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) return feature = 2, b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6)));
-    const float denom = 1 / (va + vb + vc);
-    feature = 0;
-    return a + ab * (vb * denom) + ac * (vc * denom);
-}
 
 float box_distance2(Vec3 p, Vec3 lo, Vec3 hi) {
     float d = 0;
@@ -159,7 +137,7 @@ MeshBvh::Hit MeshBvh::closest(Vec3 p) const {
             const std::uint32_t t = order_[i];
             const auto& f = tri_[t];
             int feature = 0;
-            const Vec3 q = closest_on_triangle(p, v_[f[0]], v_[f[1]], v_[f[2]], feature);
+            const Vec3 q = geometry::closest_on_triangle(p, v_[f[0]], v_[f[1]], v_[f[2]], feature);
             const float d2 = length2(p - q);
             if (d2 < best) {
                 best = d2, best_q = q;
