@@ -15,7 +15,9 @@ float filtered_normal(float memory, float depth) { return memory > 0 ? 0.5f * (m
 
 void solve_contacts(P4* x, const P4* x_prev, const Vec3* v, const ParticleMaterial& mat,
                     const std::vector<ColliderRt>& colliders, std::size_t begin, std::size_t end,
-                    ContactBuffer& contacts, bool ccd) {
+                    ContactBuffer& contacts, std::size_t piece, bool ccd) {
+    Contact* const staged = contacts.staged.data() + begin;
+    std::uint32_t& staged_n = contacts.staged_count[piece];
     // Only non-plane colliders can be crossed within a substep.
     bool thin = false;
     for (const ColliderRt& c : colliders) thin = thin || c.type != ShapeType::plane;
@@ -23,6 +25,8 @@ void solve_contacts(P4* x, const P4* x_prev, const Vec3* v, const ParticleMateri
         P4& p = x[i];
         if (p.w == 0) continue;
         const float r = mat.radius[i];
+        // This particle's contact: in the list from an earlier pass, staged in this one, or none yet.
+        Contact* k = contacts.slot[i] >= 0 ? &contacts.list[std::size_t(contacts.slot[i])] : nullptr;
         // A particle that moved more than half its radius could have crossed a thin
         // collider: stop it where its swept sphere first enters one.
         if (ccd && thin) {
@@ -72,17 +76,14 @@ void solve_contacts(P4* x, const P4* x_prev, const Vec3* v, const ParticleMateri
             if (c.type == ShapeType::mesh && !c.mesh->closed() && s.distance < -2 * r) continue;
             float depth = r - s.distance;
             if (!(depth > 0)) continue;
-            const std::uint32_t body = mat.body[i];
-            std::int32_t& slot = contacts.slot[i];
-            if (slot < 0) {
-                slot = std::int32_t(contacts.list.size());
-                contacts.list.push_back({std::uint32_t(i), s.normal, 0.0f, dot(v[i], s.normal),
-                                         mix_friction(mat.friction[body], c.friction),
-                                         mix_restitution(mat.restitution[body], c.restitution), {}});
+            if (!k) {
+                const std::uint32_t body = mat.body[i];
+                k = &staged[staged_n++];
+                *k = {std::uint32_t(i), s.normal, 0.0f, dot(v[i], s.normal), mix_friction(mat.friction[body], c.friction),
+                      mix_restitution(mat.restitution[body], c.restitution), {}};
             }
-            Contact& k = contacts.list[std::size_t(slot)];
-            k.normal = s.normal;
-            k.depth += depth;
+            k->normal = s.normal;
+            k->depth += depth;
             Vec3 correction = s.normal * depth;
             // Coulomb friction at position level (Macklin et al. 2014): undo this substep's
             // tangential motion while it stays inside the friction cone of the substep's
@@ -94,12 +95,12 @@ void solve_contacts(P4* x, const P4* x_prev, const Vec3* v, const ParticleMateri
             // away this substep, so more iterations do not take the cone off more than once.
             Vec3 dp = diff(p, x_prev[i]) + correction;
             Vec3 dt = dp - s.normal * dot(dp, s.normal);
-            Vec3 free = dt + k.friction_applied;
+            Vec3 free = dt + k->friction_applied;
             const float free_len = length(free);
-            const float cone = k.friction * filtered_normal(contacts.normal_memory[i], k.depth);
+            const float cone = k->friction * filtered_normal(contacts.normal_memory[i], k->depth);
             Vec3 keep = free_len > cone ? free * (1 - cone / free_len) : Vec3{};
             correction += keep - dt;
-            k.friction_applied = free - keep;
+            k->friction_applied = free - keep;
             add_xyz(p, correction);
         }
     }

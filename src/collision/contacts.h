@@ -51,10 +51,22 @@ struct ContactBuffer {
     std::vector<std::uint32_t> previous;
     bool previous_known = false;
 
+    // New contacts of one pass, staged per piece of the particle range so the pieces can run
+    // in parallel: piece j of `pieces` writes from index particles * j / pieces on, and
+    // merge_staged appends them in piece order, which is particle order: the list is the
+    // same whatever the number of pieces.
+    static constexpr std::size_t kMaxPieces = 64;
+    std::vector<Contact> staged;
+    std::vector<std::uint32_t> staged_count;
+
     void begin_substep(std::size_t particles) {
-        // Bodies only append particles, so indices stay valid when the world grows.
+        // Bodies only append particles, so indices stay valid when the world grows. Sized
+        // here (it grows only when particles are added), so a step never allocates.
         slot.resize(particles, -1);
         normal_memory.resize(particles, 0.0f);
+        staged.resize(particles);
+        staged_count.resize(kMaxPieces, 0);
+        if (list.capacity() < particles) list.reserve(particles);
         // Forget particles that left contact: those of the list before last that are not in
         // the last one (memory is non-zero only for particles of those two lists).
         for (const Contact& c : list) slot[c.particle] = -2;
@@ -70,13 +82,27 @@ struct ContactBuffer {
         previous_known = true;
         list.clear();
     }
+
+    // Appends the staged contacts of `pieces` pieces (see `staged`) and gives them slots.
+    void merge_staged(std::size_t particles, std::size_t pieces) {
+        for (std::size_t j = 0; j < pieces; ++j) {
+            const std::size_t first = particles * j / pieces;
+            for (std::uint32_t k = 0; k < staged_count[j]; ++k) {
+                slot[staged[first + k].particle] = std::int32_t(list.size());
+                list.push_back(staged[first + k]);
+            }
+            staged_count[j] = 0;
+        }
+    }
 };
 
-// Projects particles [begin, end) out of every collider, recording or updating contacts.
-// ccd: first sweep fast particles against thin colliders (once per substep).
+// Projects particles [begin, end) out of every collider, updating their contacts in the
+// list and staging new ones at contacts.staged[begin...] (count in contacts.staged_count[piece]);
+// pieces over disjoint ranges may run concurrently. ccd: first sweep fast particles against
+// thin colliders (once per substep).
 void solve_contacts(P4* x, const P4* x_prev, const Vec3* v, const ParticleMaterial& mat,
                     const std::vector<ColliderRt>& colliders, std::size_t begin, std::size_t end,
-                    ContactBuffer& contacts, bool ccd);
+                    ContactBuffer& contacts, std::size_t piece, bool ccd);
 
 // Dynamic friction and restitution on the velocities of the recorded contacts.
 void contact_velocities(Vec3* v, ContactBuffer& contacts, float h, float gravity_length);

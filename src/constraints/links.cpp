@@ -1,9 +1,7 @@
 #include "constraints/links.h"
 
 #include <algorithm>
-#include <atomic>
 #include <cmath>
-#include <thread>
 
 #if defined(__x86_64__) && defined(__GNUC__)
 // GCC 12 reports the deliberately undefined upper halves inside its own AVX-512 intrinsics
@@ -243,68 +241,6 @@ void project_links(P4* x, LinkArrays& l, float inv_h2, std::size_t begin, std::s
 
 void project_links(P4* x, LinkArrays& l, float inv_h2, std::size_t begin, std::size_t end, bool with_lambda) {
     project_links(x, l, inv_h2, begin, end, with_lambda, kBest);
-}
-
-void sweep_links(TaskExecutor& exec, P4* x, LinkArrays& links, float inv_h2, const std::uint32_t* colour_begin,
-                 const std::uint32_t* order, std::size_t colours, bool reverse, bool with_lambda) {
-    const auto colour_at = [&](std::size_t i) { return order[reverse ? colours - 1 - i : i]; };
-    const std::size_t workers = std::size_t(std::max(exec.workers(), 1));
-    // Below ~256 links a colour, a worker's share is shorter than the hand-over between
-    // colours (measured on cube-N: 1.0x at cube-16, gains from cube-24).
-    constexpr std::size_t kMinColourLinks = 256;
-    if (workers == 1 || links.size() < colours * kMinColourLinks) {
-        for (std::size_t i = 0; i < colours; ++i) {
-            const std::uint32_t c = colour_at(i);
-            project_links(x, links, inv_h2, colour_begin[c], colour_begin[c + 1], with_lambda);
-        }
-        return;
-    }
-    // The region's state in one object: the callback captures one reference, so the
-    // std::function the executor takes stores it in place instead of allocating.
-    struct Region {
-        // Own cache lines: the two counters are written by every worker.
-        struct alignas(64) Counter {
-            std::atomic<std::size_t> n{0};
-        };
-        Counter next, done;
-        std::size_t workers, tickets;
-        P4* x;
-        LinkArrays& links;
-        float inv_h2;
-        const std::uint32_t *colour_begin, *order;
-        std::size_t colours;
-        bool reverse, with_lambda;
-
-        void run() {
-            for (;;) {
-                const std::size_t t = next.n.fetch_add(1, std::memory_order_relaxed);
-                if (t >= tickets) return;
-                const std::size_t ci = t / workers, j = t % workers;
-                // Every chunk of the earlier colours was claimed before this one, by a thread
-                // that is running it: the wait ends. Spin briefly, then yield (a loaded
-                // machine may have descheduled the other worker).
-                const std::size_t need = ci * workers;
-                for (int spin = 0; done.n.load(std::memory_order_acquire) < need; ++spin) {
-                    if (spin < 4096) {
-#if defined(__x86_64__)
-                        __builtin_ia32_pause();
-#endif
-                    } else {
-                        std::this_thread::yield();
-                    }
-                }
-                const std::uint32_t c = order[reverse ? colours - 1 - ci : ci];
-                const std::size_t b = colour_begin[c], len = colour_begin[c + 1] - b;
-                // Cuts on multiples of 8 keep the vector blocks whole (results do not depend on it).
-                const auto cut = [&](std::size_t i) {
-                    return i == workers ? len : (len * i / workers) & ~std::size_t(7);
-                };
-                project_links(x, links, inv_h2, b + cut(j), b + cut(j + 1), with_lambda);
-                done.n.fetch_add(1, std::memory_order_release);
-            }
-        }
-    } region{{}, {}, workers, colours * workers, x, links, inv_h2, colour_begin, order, colours, reverse, with_lambda};
-    exec.parallel_for(workers, 1, [&region](std::size_t, std::size_t) { region.run(); });
 }
 
 void project_plasticity(const P4* x, LinkArrays& l, std::size_t begin, std::size_t end,

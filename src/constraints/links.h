@@ -49,16 +49,4 @@ LinkKernel best_link_kernel();
 void project_links(P4* x, LinkArrays& links, float inv_h2, std::size_t begin, std::size_t end, bool with_lambda,
                    LinkKernel kernel);
 
-// One Gauss-Seidel sweep over colours order[0..colours) (reversed: from the last), colour c
-// being links [colour_begin[c], colour_begin[c + 1]). With several workers and colours big
-// enough to share, all colours run inside one parallel region: each colour is cut into one
-// chunk per worker, chunks are claimed in sweep order from a shared ticket, and a chunk waits
-// until every chunk of the colours before it is done. One fork per sweep instead of one per
-// colour (a fork and join costs microseconds, a colour of cube-24 a few), and the result is
-// the serial sweep's bit for bit whatever the worker count: a colour's links share no
-// particle. A worker that joins late finds the tickets taken and returns, so the region
-// never waits for a thread the executor did not start.
-void sweep_links(TaskExecutor& exec, P4* x, LinkArrays& links, float inv_h2, const std::uint32_t* colour_begin,
-                 const std::uint32_t* order, std::size_t colours, bool reverse, bool with_lambda);
-
 }  // namespace pbdeform::constraints

@@ -15,6 +15,7 @@
 #include "constraints/links.h"
 #include "constraints/pins.h"
 #include "core/particles.h"
+#include "core/schedule.h"
 #include "core/world_state.h"
 #include "pbdeform/cage.h"
 
@@ -40,12 +41,6 @@ void reserve_rigid_scratch(World::State& s) {
     if (s.rigid_scratch.slot.size() < s.x.size()) s.rigid_scratch.slot.resize(s.x.size(), -1);
     s.rigid_contacts.reserve(s.rigids.size() * (s.x.size() + 8 * s.fixed.size()));
 }
-
-double ms_since(std::chrono::steady_clock::time_point t0) {
-    return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-}
-
-constexpr std::size_t kParticleGrain = 1024;
 
 }  // namespace
 
@@ -127,97 +122,155 @@ void World::State::rebuild_links() {
     colour_order_seeded = UINT64_MAX;
 }
 
-void World::State::substep(float h, double t_start) {
-    const Vec3 g = settings.gravity;
-    const std::size_t n = x.size();
-    const float inv_h = 1.0f / h, inv_h2 = inv_h * inv_h;
-    const double hd = h, inv_hd = 1.0 / hd;
-    auto t0 = std::chrono::steady_clock::now();
+namespace {
 
-    // 1. Predict (position Verlet with the velocity kept explicitly). The callback captures
-    // two pointers so its std::function holds it in place: a bigger capture is a heap
-    // allocation every substep.
-    const struct {
-        Vec3 dv;
-        double hd;
-    } pr{g * h, hd};
-    exec->parallel_for(n, kParticleGrain, [this, &pr](std::size_t b, std::size_t e) {
-        for (std::size_t i = b; i < e; ++i) {
+// The stages of a substep (see core/schedule.h), in the order they run.
+enum Op : std::uint8_t {
+    kPredict,        // parallel over particles: position Verlet prediction
+    kBeginSubstep,   // serial: rigid bodies' prediction, colour order, contact bookkeeping
+    kColour,         // parallel over one colour's links; arg: position in the sweep | kReverse
+    kMaterials,      // external: tets and shape matching; arg: 1 for the backward half
+    kPairs,          // serial: particle-particle contacts
+    kContacts,       // parallel over particles: fixed colliders; arg: iteration
+    kAfterIteration, // serial: merge new contacts, rigid bodies, attachments, pins; arg: iteration
+    kPlasticity,     // serial: plastic flow and breaking
+    kMaterialsAfter, // external: plastic tets, shape-matching rotations
+    kVelocities,     // parallel over particles: velocities from positions, damping
+    kEndSubstep,     // serial: rigid velocities, restitution and friction velocity passes
+};
+enum Phase : std::uint8_t { kIntegrate, kConstraints, kCollision };
+constexpr std::uint16_t kReverse = 0x8000;
+
+}  // namespace
+
+void World::State::build_schedule(int workers) {
+    const std::size_t n = x.size(), colours = colour_order.size();
+    // Pieces: one per worker, and none below the size where a hand-over costs more than the
+    // piece (measured on cube-N: a colour under ~256 links a worker ran faster serially).
+    const auto cap = [](int w) { return std::uint16_t(std::clamp(w, 1, int(collision::ContactBuffer::kMaxPieces))); };
+    const std::uint16_t particle_pieces = n >= 2048 ? cap(workers) : 1;
+    const std::uint16_t colour_pieces = links.size() >= colours * 256 ? cap(workers) : 1;
+    contact_pieces = particle_pieces;
+    const bool symmetric = settings.sweep == Sweep::symmetric;
+    const std::size_t per_iteration = colours * (symmetric ? 2 : 1) + 5;
+    const std::size_t needed = std::size_t(settings.substeps) * (std::size_t(settings.iterations) * per_iteration + 6);
+    if (schedule.capacity() < needed) schedule.reserve(needed);  // only when the world changed
+    schedule.clear();
+    const auto add = [&](Op op, Phase phase, std::uint16_t tickets, int sub, std::uint16_t arg = 0, bool external = false) {
+        schedule.push_back({op, phase, tickets, arg, std::uint16_t(sub), external});
+    };
+    for (int sub = 0; sub < settings.substeps; ++sub) {
+        add(kPredict, kIntegrate, particle_pieces, sub);
+        add(kBeginSubstep, kIntegrate, 1, sub);
+        for (int it = 0; it < settings.iterations; ++it) {
+            // Tets and shape matching after the links; a symmetric sweep mirrors the whole pass.
+            for (std::size_t c = 0; c < colours; ++c) add(kColour, kConstraints, colour_pieces, sub, std::uint16_t(c));
+            if (!materials.empty()) add(kMaterials, kConstraints, 1, sub, 0, true);
+            if (symmetric) {
+                if (!materials.empty()) add(kMaterials, kConstraints, 1, sub, 1, true);
+                for (std::size_t c = 0; c < colours; ++c)
+                    add(kColour, kConstraints, colour_pieces, sub, std::uint16_t(c | kReverse));
+            }
+            if (any_pairs) add(kPairs, kCollision, 1, sub);
+            if (!fixed.empty()) add(kContacts, kCollision, particle_pieces, sub, std::uint16_t(it));
+            add(kAfterIteration, kCollision, 1, sub, std::uint16_t(it));
+        }
+        if (any_plasticity) add(kPlasticity, kConstraints, 1, sub);
+        if (!materials.empty()) add(kMaterialsAfter, kConstraints, 1, sub, 0, true);
+        add(kVelocities, kIntegrate, particle_pieces, sub);
+        add(kEndSubstep, kIntegrate, 1, sub);
+    }
+}
+
+void World::State::run_stage(const core::Stage& stage, std::size_t piece, std::size_t pieces) {
+    const float h = step_h;
+    const std::size_t n = x.size();
+    const std::size_t pb = core::piece_begin(n, piece, pieces), pe = core::piece_begin(n, piece + 1, pieces);
+    const double t_start = time + double(h) * stage.substep;
+    const bool symmetric = settings.sweep == Sweep::symmetric;
+    const bool with_lambda = settings.iterations > 1;
+    const float inv_h2 = 1.0f / (h * h);
+    const collision::ParticleMaterial mat{radius.data(), body_of.data(), body_friction.data(), body_restitution.data()};
+    switch (Op(stage.op)) {
+    case kPredict: {
+        // Position Verlet with the velocity kept explicitly.
+        const Vec3 dv = settings.gravity * h;
+        const double hd = h;
+        for (std::size_t i = pb; i < pe; ++i) {
             x_prev[i] = x[i];
             if (x[i].w == 0) {
                 v[i] = {};
                 continue;
             }
-            v[i] += pr.dv;
+            v[i] += dv;
             // In double, so (x - x_prev) / h gives v back to 1e-16: a float product here
             // scaled every velocity by fl(h) fl(1/h) != 1 each substep, a drift of 1e-4 a second.
-            x[i].x += double(v[i].x) * pr.hd, x[i].y += double(v[i].y) * pr.hd, x[i].z += double(v[i].z) * pr.hd;
+            x[i].x += double(v[i].x) * hd, x[i].y += double(v[i].y) * hd, x[i].z += double(v[i].z) * hd;
         }
-    });
-    for (auto& b : rigids) {
-        if (!b.active && t_start + 0.5 * double(h) >= double(b.spawn_time)) b.active = true;
-        collision::predict(b, g, h);
-        // A fast body could cross a thin fixed collider within the substep: stop it where
-        // its swept core first touches one (a box sweeps its inscribed sphere).
-        const Vec3 from{float(b.ppx), float(b.ppy), float(b.ppz)}, to = b.position();
-        const float core = b.shape.type == collision::ShapeType::box
-                               ? std::min({b.shape.half_extents.x, b.shape.half_extents.y, b.shape.half_extents.z})
-                               : b.shape.radius;
-        if (b.active && b.motion == Motion::dynamic && length2(to - from) > 0.25f * core * core) {
-            float first = 2;
-            for (const auto& c : fixed) first = std::min(first, collision::sweep_fixed(c, from, to, core));
-            if (first <= 1) {
-                b.px = b.ppx + double(to.x - from.x) * first, b.py = b.ppy + double(to.y - from.y) * first,
-                b.pz = b.ppz + double(to.z - from.z) * first;
-                collision::refresh_shape(b);
+        break;
+    }
+    case kBeginSubstep: {
+        for (auto& b : rigids) {
+            if (!b.active && t_start + 0.5 * double(h) >= double(b.spawn_time)) b.active = true;
+            collision::predict(b, settings.gravity, h);
+            // A fast body could cross a thin fixed collider within the substep: stop it where
+            // its swept core first touches one (a box sweeps its inscribed sphere).
+            const Vec3 from{float(b.ppx), float(b.ppy), float(b.ppz)}, to = b.position();
+            const float core = b.shape.type == collision::ShapeType::box
+                                   ? std::min({b.shape.half_extents.x, b.shape.half_extents.y, b.shape.half_extents.z})
+                                   : b.shape.radius;
+            if (b.active && b.motion == Motion::dynamic && length2(to - from) > 0.25f * core * core) {
+                float first = 2;
+                for (const auto& c : fixed) first = std::min(first, collision::sweep_fixed(c, from, to, core));
+                if (first <= 1) {
+                    b.px = b.ppx + double(to.x - from.x) * first, b.py = b.ppy + double(to.y - from.y) * first,
+                    b.pz = b.ppz + double(to.z - from.z) * first;
+                    collision::refresh_shape(b);
+                }
             }
         }
-    }
-    auto t1 = std::chrono::steady_clock::now();
-    timings.integrate_ms += std::chrono::duration<double, std::milli>(t1 - t0).count();
-
-    // 2. Project. The colour sequence is reshuffled every substep from the seed and the
-    // substep counter: a fixed structured order was measured to amplify rounding noise.
-    const bool symmetric = settings.sweep == Sweep::symmetric;
-    if (!symmetric || colour_order_seeded != substep_counter_seed_key()) {
-        // Symmetric sweeps keep one order, drawn once from the seed; shuffled sweeps draw a
-        // new one every substep from the seed and the substep counter.
-        std::iota(colour_order.begin(), colour_order.end(), 0u);
-        std::uint64_t rng = settings.seed ^ (symmetric ? 0 : substep_counter * 0xd1b54a32d192ed03ull);
-        for (std::size_t i = colour_order.size(); i > 1; --i)
-            std::swap(colour_order[i - 1], colour_order[splitmix64(rng) % i]);
-        colour_order_seeded = substep_counter_seed_key();
-    }
-    const bool with_lambda = settings.iterations > 1;
-    if (with_lambda) std::fill(links.lambda.begin(), links.lambda.end(), 0.0f);
-    if (!materials.empty()) materials.begin_substep(settings.seed, substep_counter, symmetric, with_lambda);
-
-    collision::ParticleMaterial mat{radius.data(), body_of.data(), body_friction.data(), body_restitution.data()};
-    contacts.begin_substep(n);
-    rigid_contacts.clear();
-    for (int it = 0; it < settings.iterations; ++it) {
-        auto c0 = std::chrono::steady_clock::now();
-        // All colours in one parallel region (constraints::sweep_links), not a fork per colour.
-        const auto sweep = [&](bool reverse) {
-            constraints::sweep_links(*exec, x.data(), links, inv_h2, colour_begin.data(), colour_order.data(),
-                                     colour_order.size(), reverse, with_lambda);
-        };
-        sweep(false);
-        // Tets and shape matching after the links; a symmetric sweep mirrors the whole pass.
-        if (!materials.empty()) materials.project(x.data(), *exec, h, with_lambda, false);
-        if (symmetric) {
-            if (!materials.empty()) materials.project(x.data(), *exec, h, with_lambda, true);
-            sweep(true);
+        // The colour sequence is reshuffled every substep from the seed and the substep
+        // counter: a fixed structured order was measured to amplify rounding noise. Symmetric
+        // sweeps keep one order, drawn once from the seed.
+        if (!symmetric || colour_order_seeded != substep_counter_seed_key()) {
+            std::iota(colour_order.begin(), colour_order.end(), 0u);
+            std::uint64_t rng = settings.seed ^ (symmetric ? 0 : substep_counter * 0xd1b54a32d192ed03ull);
+            for (std::size_t i = colour_order.size(); i > 1; --i)
+                std::swap(colour_order[i - 1], colour_order[splitmix64(rng) % i]);
+            colour_order_seeded = substep_counter_seed_key();
         }
-        auto c1 = std::chrono::steady_clock::now();
-        timings.constraints_ms += std::chrono::duration<double, std::milli>(c1 - c0).count();
-        if (any_pairs) pairs.solve(x.data(), x_prev.data(), radius.data(), mat);
-        if (!fixed.empty())
-            collision::solve_contacts(x.data(), x_prev.data(), v.data(), mat, fixed, 0, n, contacts, it == 0);
+        if (with_lambda) std::fill(links.lambda.begin(), links.lambda.end(), 0.0f);
+        if (!materials.empty()) materials.begin_substep(settings.seed, substep_counter, symmetric, with_lambda);
+        contacts.begin_substep(n);
+        rigid_contacts.clear();
+        break;
+    }
+    case kColour: {
+        const std::size_t colours = colour_order.size(), i = stage.arg & ~kReverse;
+        if (i >= colours) break;  // a colour emptied by breaking links
+        const std::uint32_t c = colour_order[(stage.arg & kReverse) ? colours - 1 - i : i];
+        const std::size_t b = colour_begin[c], len = colour_begin[c + 1] - b;
+        // Cuts on multiples of 8 keep the vector blocks whole (results do not depend on it).
+        const auto cut = [&](std::size_t j) { return j == pieces ? len : (len * j / pieces) & ~std::size_t(7); };
+        constraints::project_links(x.data(), links, inv_h2, b + cut(piece), b + cut(piece + 1), with_lambda);
+        break;
+    }
+    case kMaterials:
+        materials.project(x.data(), *exec, h, with_lambda, stage.arg != 0);
+        break;
+    case kPairs:
+        pairs.solve(x.data(), x_prev.data(), radius.data(), mat);
+        break;
+    case kContacts:
+        collision::solve_contacts(x.data(), x_prev.data(), v.data(), mat, fixed, pb, pe, contacts, piece, stage.arg == 0);
+        break;
+    case kAfterIteration: {
+        const bool first = stage.arg == 0;
+        if (!fixed.empty()) contacts.merge_staged(n, contact_pieces);
         for (std::uint32_t r = 0; r < rigids.size(); ++r) {
             collision::solve_particles_rigid(x.data(), x_prev.data(), v.data(), mat, rigids[r], r, 0, n, min_radius,
-                                             rigid_scratch, rigid_contacts, it == 0);
-            collision::solve_rigid_fixed(rigids[r], r, fixed, h, rigid_contacts, it == 0);
+                                             rigid_scratch, rigid_contacts, first);
+            collision::solve_rigid_fixed(rigids[r], r, fixed, h, rigid_contacts, first);
         }
         // Attachments: C = |x - target| with compliance, before the pins, which still win.
         for (const auto& a : attachments) {
@@ -228,11 +281,10 @@ void World::State::substep(float h, double t_start) {
             if (len > 1e-9f && denom > 0) add_xyz(p, d * (-p.w * len / denom / len));
         }
         constraints::apply_pins(x.data(), pins);
-        timings.collision_ms += ms_since(c1);
+        break;
     }
-
-    // Permanent deformation from the lengths after the projection; snapped links leave.
-    if (any_plasticity) {
+    case kPlasticity: {
+        // Permanent deformation from the lengths after the projection; snapped links leave.
         if (creep_h != h) {
             for (std::size_t k = 0; k < links.size(); ++k)
                 links.creep_keep[k] = creep_rate[k] > 0 ? std::exp(-creep_rate[k] * h) : 0.0f;  // 0: instant flow
@@ -253,24 +305,29 @@ void World::State::substep(float h, double t_start) {
             }
             rebuild_links();
         }
+        break;
     }
-
-    if (!materials.empty()) materials.after_substep(x.data(), *exec, h);
-
-    // 3. Velocities from positions, then the contact velocity pass and damping.
-    auto t2 = std::chrono::steady_clock::now();
-    exec->parallel_for(n, kParticleGrain, [&](std::size_t b, std::size_t e) {
-        for (std::size_t i = b; i < e; ++i) {
+    case kMaterialsAfter:
+        materials.after_substep(x.data(), *exec, h);
+        break;
+    case kVelocities: {
+        const double inv_hd = 1.0 / double(h);
+        for (std::size_t i = pb; i < pe; ++i) {
             if (x[i].w == 0) continue;
             const double f = inv_hd * double(body_damping_factor[body_of[i]]);
             v[i] = {float((x[i].x - x_prev[i].x) * f), float((x[i].y - x_prev[i].y) * f), float((x[i].z - x_prev[i].z) * f)};
         }
-    });
-    for (auto& b : rigids) collision::update_velocity(b, h);
-    collision::contact_velocities(v.data(), contacts, h, length(g));
-    collision::rigid_contact_velocities(rigids, v.data(), x.data(), rigid_contacts, h, length(g));
-    timings.integrate_ms += ms_since(t2);
-    ++substep_counter;
+        break;
+    }
+    case kEndSubstep: {
+        const float g = length(settings.gravity);
+        for (auto& b : rigids) collision::update_velocity(b, h);
+        collision::contact_velocities(v.data(), contacts, h, g);
+        collision::rigid_contact_velocities(rigids, v.data(), x.data(), rigid_contacts, h, g);
+        ++substep_counter;
+        break;
+    }
+    }
 }
 
 World::World(const WorldSettings& settings) : s_(std::make_unique<State>()) {
@@ -439,7 +496,18 @@ void World::step(float dt) {
                                 s.adj_begin.data(), s.adj.data(), s.rest_position.data()};
         s.pairs.find(s.x.data(), s.radius.data(), s.x.size(), f, margin);
     }
-    for (int i = 0; i < s.settings.substeps; ++i) s.substep(h, s.time + double(h) * i);
+    // The whole step as one list of stages (core/schedule.h): one fork per step.
+    s.step_h = h;
+    s.build_schedule(s.exec->workers());
+    const auto t0 = std::chrono::steady_clock::now();
+    core::run_stages(*s.exec, s.schedule.data(), s.schedule.size(), s, t0);
+    double before = 0;
+    for (const core::Stage& st : s.schedule) {
+        const double ms = st.end_ms - before;
+        before = st.end_ms;
+        (st.phase == kIntegrate ? s.timings.integrate_ms : st.phase == kConstraints ? s.timings.constraints_ms
+                                                                                   : s.timings.collision_ms) += ms;
+    }
     s.time += double(dt);
 }
 

@@ -19,6 +19,7 @@
 #include "constraints/pins.h"
 #include "core/materials.h"
 #include "core/particles.h"
+#include "core/schedule.h"
 #include "pbdeform/executor.h"
 #include "pbdeform/world.h"
 
@@ -126,7 +127,15 @@ struct World::State {
     }
 
     void rebuild_links();
-    void substep(float h, double t_start);
+
+    // The step as stages (core/schedule.h), rebuilt by every step() in reserved storage.
+    std::vector<core::Stage> schedule;
+    float step_h = 0;                   // this step's substep
+    std::uint16_t contact_pieces = 1;   // pieces of the parallel contact pass
+    void build_schedule(int workers);
+    // Piece `piece` of `pieces` of a stage (run_stages calls it from the workers).
+    void run_stage(const core::Stage& stage, std::size_t piece, std::size_t pieces);
+    void operator()(const core::Stage& stage, std::size_t piece, std::size_t pieces) { run_stage(stage, piece, pieces); }
 };
 
 }  // namespace pbdeform

@@ -1,0 +1,117 @@
+// A step as one list of stages run in one parallel region (Box2D v3's solver stages): the
+// workers fork once per step, not once per loop. With a fork per loop the second worker
+// went to sleep in every serial gap (contacts, rigid bodies) and each wake-up cost tens of
+// microseconds, 30 times a frame.
+//
+// Each stage is cut into tickets. Workers claim tickets from one shared counter in order;
+// a ticket of stage s waits until every ticket of the stages before s is done. A ticket is
+// only ever waited on after it was claimed by a running thread, so the region never waits
+// for a worker the executor did not start: a worker that joins late finds the tickets taken
+// and returns, and with one worker the stages simply run in order. Results do not depend on
+// which thread runs a ticket: the tickets of one stage write disjoint data.
+#pragma once
+
+#include <atomic>
+#include <chrono>
+#include <cstddef>
+#include <cstdint>
+#include <thread>
+
+#include "pbdeform/executor.h"
+
+namespace pbdeform::core {
+
+struct Stage {
+    std::uint8_t op;        // what to run (the caller's enumeration)
+    std::uint8_t phase;     // which timing it counts towards (0, 1 or 2)
+    std::uint16_t tickets;  // how many disjoint pieces; 1: serial
+    std::uint16_t arg;      // op-specific (e.g. a colour's position in the sweep)
+    std::uint16_t substep;
+    bool external;          // runs on the calling thread between regions (it forks itself)
+    double end_ms = 0;      // written by the run: when its last ticket finished
+};
+
+// The range of piece j of n items cut into `pieces` (piece boundaries depend only on n).
+inline std::size_t piece_begin(std::size_t n, std::size_t j, std::size_t pieces) { return n * j / pieces; }
+
+// Runs stages [0, count) with run(stage, ticket, tickets); fills each stage's end_ms (ms
+// since `t0`). `run` is called concurrently from the executor's workers.
+template <class Run>
+void run_stages(TaskExecutor& exec, Stage* stages, std::size_t count, Run& run,
+                std::chrono::steady_clock::time_point t0) {
+    const auto now_ms = [t0] {
+        return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    };
+    const bool parallel = exec.workers() > 1;
+    std::size_t s = 0;
+    while (s < count) {
+        // Stages that fork themselves run here.
+        if (stages[s].external) {
+            for (std::size_t t = 0; t < stages[s].tickets; ++t) run(stages[s], t, std::size_t(stages[s].tickets));
+            stages[s].end_ms = now_ms();
+            ++s;
+            continue;
+        }
+        std::size_t e = s, tickets = 0;
+        while (e < count && !stages[e].external) tickets += stages[e++].tickets;
+        if (!parallel || tickets == e - s) {
+            // One worker, or serial stages only (handing them from core to core would cost
+            // more than they do): in order, in one call of the executor's (it may bring its
+            // own thread, and its exceptions pass through).
+            struct Serial {
+                Stage* stages;
+                std::size_t first, last;
+                Run& run;
+                decltype(now_ms)& clock;
+                void work() {
+                    for (std::size_t i = first; i < last; ++i) {
+                        for (std::size_t t = 0; t < stages[i].tickets; ++t) run(stages[i], t, std::size_t(stages[i].tickets));
+                        stages[i].end_ms = clock();
+                    }
+                }
+            } serial{stages, s, e, run, now_ms};
+            exec.parallel_for(1, 1, [&serial](std::size_t, std::size_t) { serial.work(); });
+            s = e;
+            continue;
+        }
+
+        struct Region {
+            struct alignas(64) Counter {
+                std::atomic<std::size_t> n{0};
+            };
+            Counter next, done;  // own cache lines: every worker writes both
+            Stage* stages;
+            std::size_t first, tickets;
+            Run& run;
+            decltype(now_ms)& clock;
+
+            void work() {
+                std::size_t s = first, s_first = 0;  // the stage of the ticket, its first ticket
+                for (;;) {
+                    const std::size_t t = next.n.fetch_add(1, std::memory_order_relaxed);
+                    if (t >= tickets) return;
+                    while (t >= s_first + stages[s].tickets) s_first += stages[s++].tickets;
+                    // Every ticket before s_first was claimed before t, by a thread running it.
+                    // Spin briefly, then yield (a loaded machine may have descheduled it).
+                    for (int spin = 0; done.n.load(std::memory_order_acquire) < s_first; ++spin) {
+                        if (spin < 4096) {
+#if defined(__x86_64__)
+                            __builtin_ia32_pause();
+#endif
+                        } else {
+                            std::this_thread::yield();
+                        }
+                    }
+                    run(stages[s], t - s_first, std::size_t(stages[s].tickets));
+                    const std::size_t d = done.n.fetch_add(1, std::memory_order_acq_rel) + 1;
+                    if (d == s_first + stages[s].tickets) stages[s].end_ms = clock();
+                }
+            }
+        } region{{}, {}, stages, s, tickets, run, now_ms};
+        // One reference captured: the executor's std::function holds it without allocating.
+        exec.parallel_for(std::size_t(exec.workers()), 1, [&region](std::size_t, std::size_t) { region.work(); });
+        s = e;
+    }
+}
+
+}  // namespace pbdeform::core
