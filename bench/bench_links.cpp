@@ -45,6 +45,7 @@ Sweep make_sweep(int n) {
     }
     for (std::size_t i = 1; i < s.colour_begin.size(); ++i)
         s.colour_begin[i] = std::max(s.colour_begin[i], s.colour_begin[i - 1]);
+    constraints::prepare_links(s.x.data(), s.links, 3.6e5f);
     return s;
 }
 

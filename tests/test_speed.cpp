@@ -61,6 +61,7 @@ KernelCase kernel_case() {
     }
     for (std::size_t i = 1; i < k.colour_begin.size(); ++i)
         k.colour_begin[i] = std::max(k.colour_begin[i], k.colour_begin[i - 1]);
+    constraints::prepare_links(k.x.data(), k.links, 3.6e5f);
     return k;
 }
 

@@ -21,22 +21,18 @@ namespace {
 // bit-identical results and the choice of path depends only on the CPU, never the answer.
 template <bool kLambda>
 void project_scalar(P4* __restrict x, const std::uint32_t* __restrict ia, const std::uint32_t* __restrict ib,
-                    const float* __restrict rest, const float* __restrict alpha, float* __restrict lambda,
-                    float inv_h2, std::size_t begin, std::size_t end) {
+                    const float* __restrict rest, const float* __restrict alpha, const float* __restrict inv_denom,
+                    float* __restrict lambda, float inv_h2, std::size_t begin, std::size_t end) {
     for (std::size_t k = begin; k < end; ++k) {
         P4& p = x[ia[k]];
         P4& q = x[ib[k]];
         const float dx = float(p.x - q.x), dy = float(p.y - q.y), dz = float(p.z - q.z);
         const float len = std::sqrt(dx * dx + dy * dy + dz * dz);
-        const float at = alpha[k] * inv_h2;
-        const float denom = p.w + q.w + at;
-        // A zero-length pair has no direction and two pinned rigid ends have no mobility:
-        // both give a zero step through selects, not branches.
+        // A zero-length pair has no direction: a zero step through a select, not a branch.
         const float inv_len = len > 1e-12f ? 1.0f / len : 0.0f;
-        const float inv_denom = denom > 0 ? 1.0f / denom : 0.0f;
         float dl = -(len - rest[k]);
-        if constexpr (kLambda) dl -= at * lambda[k];
-        dl *= inv_denom;
+        if constexpr (kLambda) dl -= alpha[k] * inv_h2 * lambda[k];
+        dl *= inv_denom[k];
         if constexpr (kLambda) lambda[k] += dl;
         const float s = dl * inv_len;
         const float sp = s * p.w, sq = s * q.w;
@@ -95,9 +91,9 @@ __attribute__((target("avx512f,avx512vl,avx512dq"))) inline void store8(P4* x, c
 template <bool kLambda>
 __attribute__((target("avx512f,avx512vl,avx512dq"))) void project_avx512(
     P4* __restrict x, const std::uint32_t* __restrict ia, const std::uint32_t* __restrict ib,
-    const float* __restrict rest, const float* __restrict alpha, float* __restrict lambda, float inv_h2,
-    std::size_t begin, std::size_t end) {
-    const __m256 vinv_h2 = _mm256_set1_ps(inv_h2), one = _mm256_set1_ps(1.0f), zero = _mm256_setzero_ps();
+    const float* __restrict rest, const float* __restrict alpha, const float* __restrict inv_denom,
+    float* __restrict lambda, float inv_h2, std::size_t begin, std::size_t end) {
+    const __m256 vinv_h2 = _mm256_set1_ps(inv_h2), one = _mm256_set1_ps(1.0f);
     const __m256 tiny = _mm256_set1_ps(1e-12f), sign = _mm256_set1_ps(-0.0f);
     std::size_t k = begin;
     for (; k + 8 <= end; k += 8) {
@@ -111,13 +107,13 @@ __attribute__((target("avx512f,avx512vl,avx512dq"))) void project_avx512(
         const __m256 dz = _mm512_cvtpd_ps(_mm512_sub_pd(p.z, q.z));
         const __m256 len = _mm256_sqrt_ps(
             _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(dx, dx), _mm256_mul_ps(dy, dy)), _mm256_mul_ps(dz, dz)));
-        const __m256 at = _mm256_mul_ps(_mm256_loadu_ps(alpha + k), vinv_h2);
-        const __m256 denom = _mm256_add_ps(_mm256_add_ps(pw, qw), at);
         const __m256 inv_len = _mm256_and_ps(_mm256_cmp_ps(len, tiny, _CMP_GT_OQ), _mm256_div_ps(one, len));
-        const __m256 inv_denom = _mm256_and_ps(_mm256_cmp_ps(denom, zero, _CMP_GT_OQ), _mm256_div_ps(one, denom));
         __m256 dl = _mm256_xor_ps(_mm256_sub_ps(len, _mm256_loadu_ps(rest + k)), sign);
-        if constexpr (kLambda) dl = _mm256_sub_ps(dl, _mm256_mul_ps(at, _mm256_loadu_ps(lambda + k)));
-        dl = _mm256_mul_ps(dl, inv_denom);
+        if constexpr (kLambda) {
+            const __m256 at = _mm256_mul_ps(_mm256_loadu_ps(alpha + k), vinv_h2);
+            dl = _mm256_sub_ps(dl, _mm256_mul_ps(at, _mm256_loadu_ps(lambda + k)));
+        }
+        dl = _mm256_mul_ps(dl, _mm256_loadu_ps(inv_denom + k));
         if constexpr (kLambda) _mm256_storeu_ps(lambda + k, _mm256_add_ps(_mm256_loadu_ps(lambda + k), dl));
         const __m256 s = _mm256_mul_ps(dl, inv_len);
         const __m256 sp = _mm256_mul_ps(s, pw), sq = _mm256_mul_ps(s, qw);
@@ -130,7 +126,7 @@ __attribute__((target("avx512f,avx512vl,avx512dq"))) void project_avx512(
         store8(x, ia + k, p);
         store8(x, ib + k, q);
     }
-    project_scalar<kLambda>(x, ia, ib, rest, alpha, lambda, inv_h2, k, end);
+    project_scalar<kLambda>(x, ia, ib, rest, alpha, inv_denom, lambda, inv_h2, k, end);
 }
 
 // 4 links per step with AVX2: positions in 256-bit double lanes, the maths in 128-bit floats.
@@ -164,9 +160,10 @@ __attribute__((target("avx2"))) inline __m128 inverse_mass4(__m256d w) {
 template <bool kLambda>
 __attribute__((target("avx2"))) void project_avx2(P4* __restrict x, const std::uint32_t* __restrict ia,
                                                   const std::uint32_t* __restrict ib, const float* __restrict rest,
-                                                  const float* __restrict alpha, float* __restrict lambda,
-                                                  float inv_h2, std::size_t begin, std::size_t end) {
-    const __m128 vinv_h2 = _mm_set1_ps(inv_h2), one = _mm_set1_ps(1.0f), zero = _mm_setzero_ps();
+                                                  const float* __restrict alpha, const float* __restrict inv_denom,
+                                                  float* __restrict lambda, float inv_h2, std::size_t begin,
+                                                  std::size_t end) {
+    const __m128 vinv_h2 = _mm_set1_ps(inv_h2), one = _mm_set1_ps(1.0f);
     const __m128 tiny = _mm_set1_ps(1e-12f), sign = _mm_set1_ps(-0.0f);
     std::size_t k = begin;
     for (; k + 4 <= end; k += 4) {
@@ -177,13 +174,13 @@ __attribute__((target("avx2"))) void project_avx2(P4* __restrict x, const std::u
         const __m128 dy = _mm256_cvtpd_ps(_mm256_sub_pd(p.y, q.y));
         const __m128 dz = _mm256_cvtpd_ps(_mm256_sub_pd(p.z, q.z));
         const __m128 len = _mm_sqrt_ps(_mm_add_ps(_mm_add_ps(_mm_mul_ps(dx, dx), _mm_mul_ps(dy, dy)), _mm_mul_ps(dz, dz)));
-        const __m128 at = _mm_mul_ps(_mm_loadu_ps(alpha + k), vinv_h2);
-        const __m128 denom = _mm_add_ps(_mm_add_ps(pw, qw), at);
         const __m128 inv_len = _mm_and_ps(_mm_cmpgt_ps(len, tiny), _mm_div_ps(one, len));
-        const __m128 inv_denom = _mm_and_ps(_mm_cmpgt_ps(denom, zero), _mm_div_ps(one, denom));
         __m128 dl = _mm_xor_ps(_mm_sub_ps(len, _mm_loadu_ps(rest + k)), sign);
-        if constexpr (kLambda) dl = _mm_sub_ps(dl, _mm_mul_ps(at, _mm_loadu_ps(lambda + k)));
-        dl = _mm_mul_ps(dl, inv_denom);
+        if constexpr (kLambda) {
+            const __m128 at = _mm_mul_ps(_mm_loadu_ps(alpha + k), vinv_h2);
+            dl = _mm_sub_ps(dl, _mm_mul_ps(at, _mm_loadu_ps(lambda + k)));
+        }
+        dl = _mm_mul_ps(dl, _mm_loadu_ps(inv_denom + k));
         if constexpr (kLambda) _mm_storeu_ps(lambda + k, _mm_add_ps(_mm_loadu_ps(lambda + k), dl));
         const __m128 s = _mm_mul_ps(dl, inv_len);
         const __m128 sp = _mm_mul_ps(s, pw), sq = _mm_mul_ps(s, qw);
@@ -196,7 +193,7 @@ __attribute__((target("avx2"))) void project_avx2(P4* __restrict x, const std::u
         store4(x, ia + k, p);
         store4(x, ib + k, q);
     }
-    project_scalar<kLambda>(x, ia, ib, rest, alpha, lambda, inv_h2, k, end);
+    project_scalar<kLambda>(x, ia, ib, rest, alpha, inv_denom, lambda, inv_h2, k, end);
 }
 
 // Chosen once from what the CPU reports, so one binary runs on any x86-64.
@@ -217,14 +214,14 @@ void project(LinkKernel kernel, P4* x, LinkArrays& l, float inv_h2, std::size_t 
     kernel = std::min(kernel, kBest);
 #ifdef PBDEFORM_LINKS_X86
     if (kernel == LinkKernel::avx512)
-        return project_avx512<kLambda>(x, l.a.data(), l.b.data(), l.rest.data(), l.compliance.data(), l.lambda.data(),
-                                       inv_h2, begin, end);
+        return project_avx512<kLambda>(x, l.a.data(), l.b.data(), l.rest.data(), l.compliance.data(),
+                                       l.inv_denom.data(), l.lambda.data(), inv_h2, begin, end);
     if (kernel == LinkKernel::avx2)
-        return project_avx2<kLambda>(x, l.a.data(), l.b.data(), l.rest.data(), l.compliance.data(), l.lambda.data(),
-                                     inv_h2, begin, end);
+        return project_avx2<kLambda>(x, l.a.data(), l.b.data(), l.rest.data(), l.compliance.data(),
+                                     l.inv_denom.data(), l.lambda.data(), inv_h2, begin, end);
 #endif
-    project_scalar<kLambda>(x, l.a.data(), l.b.data(), l.rest.data(), l.compliance.data(), l.lambda.data(), inv_h2,
-                            begin, end);
+    project_scalar<kLambda>(x, l.a.data(), l.b.data(), l.rest.data(), l.compliance.data(), l.inv_denom.data(),
+                            l.lambda.data(), inv_h2, begin, end);
 }
 
 }  // namespace
@@ -241,6 +238,15 @@ void project_links(P4* x, LinkArrays& l, float inv_h2, std::size_t begin, std::s
 
 void project_links(P4* x, LinkArrays& l, float inv_h2, std::size_t begin, std::size_t end, bool with_lambda) {
     project_links(x, l, inv_h2, begin, end, with_lambda, kBest);
+}
+
+void prepare_links(const P4* x, LinkArrays& l, float inv_h2) {
+    l.inv_denom.resize(l.size());
+    for (std::size_t k = 0; k < l.size(); ++k) {
+        // Two pinned ends have no mobility: a zero step.
+        const float denom = x[l.a[k]].w + x[l.b[k]].w + l.compliance[k] * inv_h2;
+        l.inv_denom[k] = denom > 0 ? 1.0f / denom : 0.0f;
+    }
 }
 
 void project_plasticity(const P4* x, LinkArrays& l, std::size_t begin, std::size_t end,

@@ -16,6 +16,10 @@ struct LinkArrays {
     std::vector<float> rest;        // rest length d (m)
     std::vector<float> compliance;  // alpha (m/N)
     std::vector<float> lambda;      // multiplier, reset each substep (used with iterations > 1)
+    // 1 / (w_a + w_b + alpha / h^2), or 0 when both ends are pinned: derived from the fields
+    // above and the substep by prepare_links (not saved in snapshots). Taken out of the
+    // kernel, it saves a division per link and the two inverse-mass additions.
+    std::vector<float> inv_denom;
     // Permanent deformation, read only by project_plasticity.
     std::vector<float> rest0;       // original rest length
     std::vector<float> yield;       // elastic strain limit; +inf: elastic
@@ -25,10 +29,14 @@ struct LinkArrays {
 
     std::size_t size() const { return a.size(); }
     void resize(std::size_t n) {
-        a.resize(n), b.resize(n), rest.resize(n), compliance.resize(n), lambda.resize(n);
+        a.resize(n), b.resize(n), rest.resize(n), compliance.resize(n), lambda.resize(n), inv_denom.resize(n);
         rest0.resize(n), yield.resize(n), creep_keep.resize(n), max_plastic.resize(n), break_at.resize(n);
     }
 };
+
+// Fills inv_denom for a substep whose 1 / h^2 is inv_h2 (after the links, their compliances
+// or the substep changed).
+void prepare_links(const P4* x, LinkArrays& links, float inv_h2);
 
 // After a substep's projection: plastic flow of links [begin, end) from their lengths now.
 // Appends the index of every link past its break strain to `broken` (not yet removed).

@@ -326,6 +326,7 @@ void World::restore_snapshot(std::span<const std::byte> snapshot) {
     s.time = d.time, s.substep_counter = d.substep_counter;
     s.x = std::move(d.x), s.x_prev = std::move(d.x_prev), s.v = std::move(d.v);
     s.links = std::move(d.links);
+    s.links_prepared_h = -1;  // inv_denom is derived, not saved
     s.colour_begin = std::move(d.colour_begin), s.colour_order = std::move(d.colour_order);
     s.colour_order_seeded = d.colour_order_seeded;
     s.pins.target = std::move(d.pin_target);

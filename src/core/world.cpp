@@ -120,6 +120,13 @@ void World::State::rebuild_links() {
     for (std::size_t k = 0; k < recs.size(); ++k) bodies[recs[k].body].link_slot[recs[k].local] = std::uint32_t(k);
     colour_order.resize(colours);
     colour_order_seeded = UINT64_MAX;
+    if (links_prepared_h > 0) prepare_links(links_prepared_h);
+}
+
+void World::State::prepare_links(float h) {
+    const float inv_h = 1.0f / h;
+    constraints::prepare_links(x.data(), links, inv_h * inv_h);
+    links_prepared_h = h;
 }
 
 namespace {
@@ -189,7 +196,7 @@ void World::State::run_stage(const core::Stage& stage, std::size_t piece, std::s
     const double t_start = time + double(h) * stage.substep;
     const bool symmetric = settings.sweep == Sweep::symmetric;
     const bool with_lambda = settings.iterations > 1;
-    const float inv_h2 = 1.0f / (h * h);
+    const float inv_h = 1.0f / h, inv_h2 = inv_h * inv_h;
     const collision::ParticleMaterial mat{radius.data(), body_of.data(), body_friction.data(), body_restitution.data()};
     switch (Op(stage.op)) {
     case kPredict: {
@@ -498,6 +505,7 @@ void World::step(float dt) {
     }
     // The whole step as one list of stages (core/schedule.h): one fork per step.
     s.step_h = h;
+    if (s.links_prepared_h != h) s.prepare_links(h);
     s.build_schedule(s.exec->workers());
     const auto t0 = std::chrono::steady_clock::now();
     core::run_stages(*s.exec, s.schedule.data(), s.schedule.size(), s, t0);
@@ -552,6 +560,7 @@ void World::set_link_compliance(BodyId id, float compliance) {
     b.settings.link_compliance = compliance;
     for (std::uint32_t slot : b.link_slot)
         if (slot != UINT32_MAX) s_->links.compliance[slot] = compliance;
+    s_->links_prepared_h = -1;
 }
 
 void World::set_link_yield(BodyId id, float yield) {

@@ -127,6 +127,9 @@ struct World::State {
     }
 
     void rebuild_links();
+    // links.inv_denom is valid for this substep (-1: for none).
+    float links_prepared_h = -1;
+    void prepare_links(float h);
 
     // The step as stages (core/schedule.h), rebuilt by every step() in reserved storage.
     std::vector<core::Stage> schedule;
