@@ -142,4 +142,27 @@ TEST(World, StepDoesNotAllocateAfterTheFirst) {
     }
 }
 
+// Breaking and plastic flow too: links snap and leave the layout (compacted in place) and
+// their events are recorded, all in storage sized when the bodies were added.
+TEST(World, BreakingLinksDoesNotAllocate) {
+    auto tbb2 = make_tbb_executor(2);
+    for (TaskExecutor* exec : {static_cast<TaskExecutor*>(nullptr), tbb2.get()}) {
+        World w = hit_world(Sweep::shuffled);
+        // Dropped onto the ground beside the hit, from 1 m: the landing snaps links.
+        BodySettings wall = test::lattice_cube(6, 0.1f, {2.0f, 1.0f, -0.25f}, 0.216f, 2e-4f);
+        wall.break_strain = 0.02f;
+        wall.plastic = {.enabled = true, .yield = 0.01f, .max = 0.2f, .creep = 0};
+        const BodyId id = w.add_body(wall);
+        w.set_executor(exec);
+        w.step(1.0f / 60);
+        const long before = pbdeform_test::g_allocations.load();
+        std::size_t events = 0;
+        for (int f = 0; f < 60; ++f) w.step(1.0f / 60), events += w.events().size();
+        EXPECT_EQ(pbdeform_test::g_allocations.load() - before, 0) << (exec ? "two threads" : "serial");
+        // The window really broke links.
+        EXPECT_GT(w.broken_link_count(id), 0u);
+        EXPECT_EQ(events, w.broken_link_count(id));
+    }
+}
+
 }  // namespace

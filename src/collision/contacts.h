@@ -67,6 +67,7 @@ struct ContactBuffer {
         staged.resize(particles);
         staged_count.resize(kMaxPieces, 0);
         if (list.capacity() < particles) list.reserve(particles);
+        if (previous.capacity() < particles) previous.reserve(particles);
         // Forget particles that left contact: those of the list before last that are not in
         // the last one (memory is non-zero only for particles of those two lists).
         for (const Contact& c : list) slot[c.particle] = -2;

@@ -3,6 +3,7 @@
 // motion, then each substep projects the ones that touch: C = |x_a - x_b| - (r_a + r_b) >= 0.
 #pragma once
 
+#include <algorithm>
 #include <cstdint>
 #include <vector>
 
@@ -30,6 +31,15 @@ public:
     // on their relative tangential motion this substep.
     void solve(P4* x, const P4* x_prev, const float* radius, const ParticleMaterial& mat) const;
     std::size_t candidates() const { return a_.size(); }
+    // Sizes the scratch for `particles` (when bodies are added), so find() allocates nothing
+    // unless a step has more than 4 candidate pairs per particle (bodies crushed together:
+    // the list then grows, amortised).
+    void reserve(std::size_t particles) {
+        a_.reserve(std::max<std::size_t>(4 * particles, 2 * particles + 65));
+        b_.reserve(4 * particles);
+        bucket_start_.reserve(std::max<std::size_t>(2 * particles, 64) + 1);
+        items_.reserve(particles), cell_of_.reserve(particles);
+    }
 
 private:
     std::vector<std::uint32_t> a_, b_;

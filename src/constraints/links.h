@@ -28,6 +28,12 @@ struct LinkArrays {
     std::vector<float> break_at;    // strain against rest0 that snaps the link; +inf: never
 
     std::size_t size() const { return a.size(); }
+    // Copies link `from` into slot `to` (compaction after links snapped).
+    void move(std::size_t from, std::size_t to) {
+        a[to] = a[from], b[to] = b[from], rest[to] = rest[from], compliance[to] = compliance[from];
+        lambda[to] = lambda[from], inv_denom[to] = inv_denom[from], rest0[to] = rest0[from], yield[to] = yield[from];
+        creep_keep[to] = creep_keep[from], max_plastic[to] = max_plastic[from], break_at[to] = break_at[from];
+    }
     void resize(std::size_t n) {
         a.resize(n), b.resize(n), rest.resize(n), compliance.resize(n), lambda.resize(n), inv_denom.resize(n);
         rest0.resize(n), yield.resize(n), creep_keep.resize(n), max_plastic.resize(n), break_at.resize(n);

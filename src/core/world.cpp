@@ -118,9 +118,64 @@ void World::State::rebuild_links() {
     // Slot maps after the fill, so the loop above could read the previous layout.
     for (auto& b : bodies) b.link_slot.assign(b.link_colours.size(), UINT32_MAX);
     for (std::size_t k = 0; k < recs.size(); ++k) bodies[recs[k].body].link_slot[recs[k].local] = std::uint32_t(k);
+    rebuild_slot_local();
+    reserve_events();
     colour_order.resize(colours);
     colour_order_seeded = UINT64_MAX;
     if (links_prepared_h > 0) prepare_links(links_prepared_h);
+}
+
+void World::State::remove_links(double when) {
+    // broken_scratch holds the snapped slots in ascending order (project_plasticity's scan).
+    for (std::uint32_t slot : broken_scratch) {
+        const std::uint32_t bi = body_of[links.a[slot]], local = slot_local[slot];
+        BodyRec& b = bodies[bi];
+        b.link_broken[local] = 1;
+        b.link_slot[local] = UINT32_MAX;
+        ++b.broken_count;
+        events.push_back({when, {bi, b.generation}, local, LinkEvent::Kind::broke});  // reserved: see reserve_events
+    }
+    // Close the gaps in place, keeping the order: the layout is the one rebuild_links would
+    // make without the snapped links, and nothing is allocated. Colours keep their number
+    // (an emptied colour is an empty range).
+    std::size_t keep = 0, dead = 0;
+    for (std::size_t k = 0; k < links.size(); ++k) {
+        if (dead < broken_scratch.size() && broken_scratch[dead] == k) {
+            ++dead;
+            continue;
+        }
+        if (keep != k) {
+            links.move(k, keep);
+            creep_rate[keep] = creep_rate[k];
+            slot_local[keep] = slot_local[k];
+            bodies[body_of[links.a[keep]]].link_slot[slot_local[keep]] = std::uint32_t(keep);
+        }
+        ++keep;
+    }
+    dead = 0;
+    for (std::uint32_t& begin : colour_begin) {
+        while (dead < broken_scratch.size() && broken_scratch[dead] < begin) ++dead;
+        begin -= std::uint32_t(dead);
+    }
+    links.resize(keep);  // shrinking: no allocation
+    creep_rate.resize(keep);
+    slot_local.resize(keep);
+}
+
+void World::State::rebuild_slot_local() {
+    slot_local.assign(links.size(), 0);
+    for (const BodyRec& b : bodies)
+        for (std::size_t k = 0; k < b.link_slot.size(); ++k)
+            if (b.link_slot[k] != UINT32_MAX) slot_local[b.link_slot[k]] = std::uint32_t(k);
+}
+
+void World::State::reserve_events() {
+    // Each link snaps once: a step never records more events than there are breakable links.
+    std::size_t breakable = 0;
+    for (const BodyRec& b : bodies)
+        if (b.settings.break_strain > 0) breakable += b.link_slot.size();
+    events.reserve(breakable);
+    broken_scratch.reserve(breakable);
 }
 
 void World::State::prepare_links(float h) {
@@ -299,19 +354,7 @@ void World::State::run_stage(const core::Stage& stage, std::size_t piece, std::s
         }
         broken_scratch.clear();
         constraints::project_plasticity(x.data(), links, 0, links.size(), broken_scratch);
-        if (!broken_scratch.empty()) {
-            for (std::uint32_t slot : broken_scratch) {
-                // Which body and which of its links this slot holds.
-                const std::uint32_t bi = body_of[links.a[slot]];
-                BodyRec& b = bodies[bi];
-                const auto it = std::find(b.link_slot.begin(), b.link_slot.end(), slot);
-                const auto local = std::uint32_t(it - b.link_slot.begin());
-                b.link_broken[local] = 1;
-                ++b.broken_count;
-                events.push_back({t_start + double(h), {bi, b.generation}, local, LinkEvent::Kind::broke});
-            }
-            rebuild_links();
-        }
+        if (!broken_scratch.empty()) remove_links(t_start + double(h));
         break;
     }
     case kMaterialsAfter:
@@ -441,6 +484,7 @@ BodyId World::add_body(const BodySettings& body) {
     s.rebuild_adjacency();
     s.materials.add_body(body, s.bodies.back().first, {s.mass.end() - std::ptrdiff_t(n), s.mass.end()}, s.x.size());
     s.contacts.list.reserve(s.x.size());
+    if (s.any_pairs) s.pairs.reserve(s.x.size());
     reserve_rigid_scratch(s);
     s.min_radius = s.bodies.size() == 1 ? body.radius : std::min(s.min_radius, body.radius);
     return {index, s.bodies.back().generation};

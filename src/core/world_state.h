@@ -127,6 +127,12 @@ struct World::State {
     }
 
     void rebuild_links();
+    // Slot -> body-local index of the link it holds (the inverse of BodyRec::link_slot).
+    std::vector<std::uint32_t> slot_local;
+    void rebuild_slot_local();
+    // Takes the slots in broken_scratch out of the layout, in place; records their events.
+    void remove_links(double when);
+    void reserve_events();
     // links.inv_denom is valid for this substep (-1: for none).
     float links_prepared_h = -1;
     void prepare_links(float h);
