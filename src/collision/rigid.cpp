@@ -224,21 +224,33 @@ void solve_rigid_fixed(Rigid& b, std::uint32_t index, const std::vector<Collider
     }
 }
 
-void solve_particles_rigid(P4* x, const P4* x_prev, const Vec3* v, const ParticleMaterial& mat, Rigid& b,
-                           std::uint32_t index, std::size_t begin, std::size_t end, float min_radius,
-                           ParticleRigidScratch& scratch, std::vector<RigidContact>& out, bool record) {
-    if (!b.active) return;
+std::uint32_t rigid_candidates(const P4* x, const float* radius, const Rigid& b, std::size_t begin, std::size_t end,
+                               std::uint32_t* out) {
+    if (!b.active) return 0;
     const Vec3 travel{float(b.px - b.ppx), float(b.py - b.ppy), float(b.pz - b.ppz)};
-    // Candidates: particles within the bounds swept over the substep.
-    Vec3 lo = vmin(b.shape.bounds_min, b.shape.bounds_min - travel), hi = vmax(b.shape.bounds_max, b.shape.bounds_max - travel);
-    scratch.candidates.clear();
-    if (scratch.slot.size() < end) scratch.slot.resize(end, -1);
+    const Vec3 lo = vmin(b.shape.bounds_min, b.shape.bounds_min - travel), hi = vmax(b.shape.bounds_max, b.shape.bounds_max - travel);
+    std::uint32_t n = 0;
     for (std::size_t i = begin; i < end; ++i) {
-        const float r = mat.radius[i];
+        const float r = radius[i];
         const P4& p = x[i];
         if (p.x + r < lo.x || p.x - r > hi.x || p.y + r < lo.y || p.y - r > hi.y || p.z + r < lo.z || p.z - r > hi.z) continue;
-        scratch.candidates.push_back(std::uint32_t(i));
+        out[n++] = std::uint32_t(i);
     }
+    return n;
+}
+
+void solve_particles_rigid(P4* x, const P4* x_prev, const Vec3* v, const ParticleMaterial& mat, Rigid& b,
+                           std::uint32_t index, std::size_t begin, std::size_t end, float min_radius,
+                           ParticleRigidScratch& scratch, std::vector<RigidContact>& out, bool record, bool scan) {
+    if (!b.active) return;
+    const Vec3 travel{float(b.px - b.ppx), float(b.py - b.ppy), float(b.pz - b.ppz)};
+    if (scan) {
+        // Both sized for every particle when bodies are added: no allocation here.
+        if (scratch.staged.size() < end) scratch.staged.resize(end);
+        std::uint32_t* found = scratch.staged.data() + begin;
+        scratch.candidates.assign(found, found + rigid_candidates(x, mat.radius, b, begin, end, found));
+    }
+    if (scratch.slot.size() < end) scratch.slot.resize(end, -1);
     if (scratch.candidates.empty()) return;
 
     const float step_len = 0.5f * std::max(min_radius, 1e-3f);

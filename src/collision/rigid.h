@@ -64,10 +64,21 @@ void solve_rigid_fixed(Rigid& b, std::uint32_t index, const std::vector<Collider
 struct ParticleRigidScratch {
     std::vector<std::uint32_t> candidates;
     std::vector<std::int32_t> slot;  // per particle: index into the contact list, -1 none
+    // Candidates found in parallel pieces: piece j of the particle range [0, n) writes from
+    // index n * j / pieces on (count in staged_count[j]); appended in piece order, they are
+    // the serial scan's list.
+    std::vector<std::uint32_t> staged;
+    std::vector<std::uint32_t> staged_count;
 };
+// The particles of [begin, end) within b's bounds swept over the substep, in index order,
+// written to out; returns how many.
+std::uint32_t rigid_candidates(const P4* x, const float* radius, const Rigid& b, std::size_t begin, std::size_t end,
+                               std::uint32_t* out);
+// scan: find the candidates among [begin, end) first; else scratch.candidates holds them.
 void solve_particles_rigid(P4* x, const P4* x_prev, const Vec3* v, const ParticleMaterial& mat, Rigid& b,
                            std::uint32_t index, std::size_t begin, std::size_t end, float min_radius,
-                           ParticleRigidScratch& scratch, std::vector<RigidContact>& out, bool record);
+                           ParticleRigidScratch& scratch, std::vector<RigidContact>& out, bool record,
+                           bool scan = true);
 
 // Restitution for every recorded rigid contact.
 void rigid_contact_velocities(std::vector<Rigid>& rigids, Vec3* v, const P4* x, const std::vector<RigidContact>& contacts,

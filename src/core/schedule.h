@@ -11,11 +11,11 @@
 // which thread runs a ticket: the tickets of one stage write disjoint data.
 #pragma once
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cstddef>
 #include <cstdint>
-#include <thread>
 
 #include "pbdeform/executor.h"
 
@@ -25,8 +25,8 @@ struct Stage {
     std::uint8_t op;        // what to run (the caller's enumeration)
     std::uint8_t phase;     // which timing it counts towards (0, 1 or 2)
     std::uint16_t tickets;  // how many disjoint pieces; 1: serial
-    std::uint16_t arg;      // op-specific (e.g. a colour's position in the sweep)
-    std::uint16_t substep;
+    std::uint32_t arg;      // op-specific (e.g. a colour's position in the sweep)
+    std::uint32_t substep;
     bool external;          // runs on the calling thread between regions (it forks itself)
     double end_ms = 0;      // written by the run: when its last ticket finished
 };
@@ -35,10 +35,15 @@ struct Stage {
 inline std::size_t piece_begin(std::size_t n, std::size_t j, std::size_t pieces) { return n * j / pieces; }
 
 // Runs stages [0, count) with run(stage, ticket, tickets); fills each stage's end_ms (ms
-// since `t0`). `run` is called concurrently from the executor's workers.
+// since `t0`). `run` is called concurrently from the executor's workers. spin_budget: the
+// waits' adaptive spin, kept by the caller from one call to the next.
+// Bounds of the adaptive spin before a waiting worker sleeps (pause instructions: about
+// 0.05-0.1 us each on the CPUs measured).
+constexpr std::uint32_t kMinSpin = 16, kMaxSpin = 4096;
+
 template <class Run>
 void run_stages(TaskExecutor& exec, Stage* stages, std::size_t count, Run& run,
-                std::chrono::steady_clock::time_point t0) {
+                std::chrono::steady_clock::time_point t0, std::atomic<std::uint32_t>& spin_budget) {
     const auto now_ms = [t0] {
         return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     };
@@ -77,37 +82,58 @@ void run_stages(TaskExecutor& exec, Stage* stages, std::size_t count, Run& run,
 
         struct Region {
             struct alignas(64) Counter {
-                std::atomic<std::size_t> n{0};
+                std::atomic<std::uint32_t> n{0};
             };
-            Counter next, done;  // own cache lines: every worker writes both
+            Counter next, done, sleepers;  // own cache lines: every worker writes them
             Stage* stages;
-            std::size_t first, tickets;
+            std::size_t first;
+            std::uint32_t tickets;
             Run& run;
             decltype(now_ms)& clock;
+            std::atomic<std::uint32_t>& spin_budget;
+
+            // Until `need` tickets are done. Spin first (a hand-over between two busy cores
+            // takes well under a microsecond), then sleep on the counter: on a machine that
+            // gives this process fewer cores than workers, a spinning worker holds the core
+            // the one it waits for needs (measured: 39 ms a frame instead of 8). The spin
+            // budget adapts: halved after every wait that had to sleep, grown back slowly
+            // after waits that ended while spinning.
+            void wait_for(std::uint32_t need) {
+                if (done.n.load(std::memory_order_acquire) >= need) return;
+                const std::uint32_t budget = spin_budget.load(std::memory_order_relaxed);
+                for (std::uint32_t spin = 0; spin < budget; ++spin) {
+#if defined(__x86_64__)
+                    __builtin_ia32_pause();
+#endif
+                    if (done.n.load(std::memory_order_acquire) >= need) {
+                        if (spin > budget / 2) spin_budget.store(std::min(budget + budget / 8 + 1, kMaxSpin), std::memory_order_relaxed);
+                        return;
+                    }
+                }
+                spin_budget.store(std::max(budget / 2, kMinSpin), std::memory_order_relaxed);
+                sleepers.n.fetch_add(1, std::memory_order_seq_cst);
+                for (std::uint32_t seen; (seen = done.n.load(std::memory_order_seq_cst)) < need;) done.n.wait(seen, std::memory_order_seq_cst);
+                sleepers.n.fetch_sub(1, std::memory_order_relaxed);
+            }
 
             void work() {
-                std::size_t s = first, s_first = 0;  // the stage of the ticket, its first ticket
+                std::size_t s = first;
+                std::uint32_t s_first = 0;  // the stage of the ticket, its first ticket
                 for (;;) {
-                    const std::size_t t = next.n.fetch_add(1, std::memory_order_relaxed);
+                    const std::uint32_t t = next.n.fetch_add(1, std::memory_order_relaxed);
                     if (t >= tickets) return;
                     while (t >= s_first + stages[s].tickets) s_first += stages[s++].tickets;
                     // Every ticket before s_first was claimed before t, by a thread running it.
-                    // Spin briefly, then yield (a loaded machine may have descheduled it).
-                    for (int spin = 0; done.n.load(std::memory_order_acquire) < s_first; ++spin) {
-                        if (spin < 4096) {
-#if defined(__x86_64__)
-                            __builtin_ia32_pause();
-#endif
-                        } else {
-                            std::this_thread::yield();
-                        }
-                    }
+                    wait_for(s_first);
                     run(stages[s], t - s_first, std::size_t(stages[s].tickets));
-                    const std::size_t d = done.n.fetch_add(1, std::memory_order_acq_rel) + 1;
+                    const std::uint32_t d = done.n.fetch_add(1, std::memory_order_seq_cst) + 1;
                     if (d == s_first + stages[s].tickets) stages[s].end_ms = clock();
+                    // A sleeper registered before its last look at `done` is woken: either it
+                    // saw this increment or this load sees it (both sequentially consistent).
+                    if (sleepers.n.load(std::memory_order_seq_cst) > 0) done.n.notify_all();
                 }
             }
-        } region{{}, {}, stages, s, tickets, run, now_ms};
+        } region{{}, {}, {}, stages, s, std::uint32_t(tickets), run, now_ms, spin_budget};
         // One reference captured: the executor's std::function holds it without allocating.
         exec.parallel_for(std::size_t(exec.workers()), 1, [&region](std::size_t, std::size_t) { region.work(); });
         s = e;

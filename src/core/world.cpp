@@ -38,6 +38,8 @@ std::uint64_t splitmix64(std::uint64_t& s) {
 // records per rigid body and fixed collider, every particle a candidate.
 void reserve_rigid_scratch(World::State& s) {
     s.rigid_scratch.candidates.reserve(s.x.size());
+    s.rigid_scratch.staged.resize(s.x.size());
+    s.rigid_scratch.staged_count.resize(collision::ContactBuffer::kMaxPieces, 0);
     if (s.rigid_scratch.slot.size() < s.x.size()) s.rigid_scratch.slot.resize(s.x.size(), -1);
     s.rigid_contacts.reserve(s.rigids.size() * (s.x.size() + 8 * s.fixed.size()));
 }
@@ -194,14 +196,16 @@ enum Op : std::uint8_t {
     kMaterials,      // external: tets and shape matching; arg: 1 for the backward half
     kPairs,          // serial: particle-particle contacts
     kContacts,       // parallel over particles: fixed colliders; arg: iteration
-    kAfterIteration, // serial: merge new contacts, rigid bodies, attachments, pins; arg: iteration
+    kRigidScan,      // parallel over particles: candidates of rigid body arg
+    kRigidSolve,     // serial: particles against rigid body arg (| kFirstIteration), it against fixed colliders
+    kAfterIteration, // serial: merge new contacts, attachments, pins; arg: iteration
     kPlasticity,     // serial: plastic flow and breaking
     kMaterialsAfter, // external: plastic tets, shape-matching rotations
     kVelocities,     // parallel over particles: velocities from positions, damping
     kEndSubstep,     // serial: rigid velocities, restitution and friction velocity passes
 };
 enum Phase : std::uint8_t { kIntegrate, kConstraints, kCollision };
-constexpr std::uint16_t kReverse = 0x8000;
+constexpr std::uint32_t kReverse = 1u << 31, kFirstIteration = 1u << 30;
 
 }  // namespace
 
@@ -213,29 +217,37 @@ void World::State::build_schedule(int workers) {
     const std::uint16_t particle_pieces = n >= 2048 ? cap(workers) : 1;
     const std::uint16_t colour_pieces = links.size() >= colours * 256 ? cap(workers) : 1;
     contact_pieces = particle_pieces;
+    const std::uint16_t scan_pieces = rigids.size() <= 4 ? particle_pieces : 1;
+    rigid_scan_pieces = scan_pieces;
     const bool symmetric = settings.sweep == Sweep::symmetric;
-    const std::size_t per_iteration = colours * (symmetric ? 2 : 1) + 5;
+    const std::size_t per_iteration = colours * (symmetric ? 2 : 1) + 5 + 2 * rigids.size();
     const std::size_t needed = std::size_t(settings.substeps) * (std::size_t(settings.iterations) * per_iteration + 6);
     if (schedule.capacity() < needed) schedule.reserve(needed);  // only when the world changed
     schedule.clear();
-    const auto add = [&](Op op, Phase phase, std::uint16_t tickets, int sub, std::uint16_t arg = 0, bool external = false) {
-        schedule.push_back({op, phase, tickets, arg, std::uint16_t(sub), external});
+    const auto add = [&](Op op, Phase phase, std::uint16_t tickets, int sub, std::uint32_t arg = 0, bool external = false) {
+        schedule.push_back({op, phase, tickets, arg, std::uint32_t(sub), external});
     };
     for (int sub = 0; sub < settings.substeps; ++sub) {
         add(kPredict, kIntegrate, particle_pieces, sub);
         add(kBeginSubstep, kIntegrate, 1, sub);
         for (int it = 0; it < settings.iterations; ++it) {
             // Tets and shape matching after the links; a symmetric sweep mirrors the whole pass.
-            for (std::size_t c = 0; c < colours; ++c) add(kColour, kConstraints, colour_pieces, sub, std::uint16_t(c));
+            for (std::size_t c = 0; c < colours; ++c) add(kColour, kConstraints, colour_pieces, sub, std::uint32_t(c));
             if (!materials.empty()) add(kMaterials, kConstraints, 1, sub, 0, true);
             if (symmetric) {
                 if (!materials.empty()) add(kMaterials, kConstraints, 1, sub, 1, true);
                 for (std::size_t c = 0; c < colours; ++c)
-                    add(kColour, kConstraints, colour_pieces, sub, std::uint16_t(c | kReverse));
+                    add(kColour, kConstraints, colour_pieces, sub, std::uint32_t(c) | kReverse);
             }
             if (any_pairs) add(kPairs, kCollision, 1, sub);
-            if (!fixed.empty()) add(kContacts, kCollision, particle_pieces, sub, std::uint16_t(it));
-            add(kAfterIteration, kCollision, 1, sub, std::uint16_t(it));
+            if (!fixed.empty()) add(kContacts, kCollision, particle_pieces, sub, std::uint32_t(it));
+            // Each rigid body's candidates scanned in parallel right before its (serial,
+            // two-way) solve; with many bodies the hand-overs would cost more than the scans.
+            for (std::size_t r = 0; r < rigids.size(); ++r) {
+                if (scan_pieces > 1) add(kRigidScan, kCollision, scan_pieces, sub, std::uint32_t(r));
+                add(kRigidSolve, kCollision, 1, sub, std::uint32_t(r) | (it == 0 ? kFirstIteration : 0));
+            }
+            add(kAfterIteration, kCollision, 1, sub, std::uint32_t(it));
         }
         if (any_plasticity) add(kPlasticity, kConstraints, 1, sub);
         if (!materials.empty()) add(kMaterialsAfter, kConstraints, 1, sub, 0, true);
@@ -326,14 +338,29 @@ void World::State::run_stage(const core::Stage& stage, std::size_t piece, std::s
     case kContacts:
         collision::solve_contacts(x.data(), x_prev.data(), v.data(), mat, fixed, pb, pe, contacts, piece, stage.arg == 0);
         break;
-    case kAfterIteration: {
-        const bool first = stage.arg == 0;
-        if (!fixed.empty()) contacts.merge_staged(n, contact_pieces);
-        for (std::uint32_t r = 0; r < rigids.size(); ++r) {
-            collision::solve_particles_rigid(x.data(), x_prev.data(), v.data(), mat, rigids[r], r, 0, n, min_radius,
-                                             rigid_scratch, rigid_contacts, first);
-            collision::solve_rigid_fixed(rigids[r], r, fixed, h, rigid_contacts, first);
+    case kRigidScan:
+        rigid_scratch.staged_count[piece] =
+            collision::rigid_candidates(x.data(), radius.data(), rigids[stage.arg], pb, pe, rigid_scratch.staged.data() + pb);
+        break;
+    case kRigidSolve: {
+        const std::uint32_t r = stage.arg & ~kFirstIteration;
+        const bool first = (stage.arg & kFirstIteration) != 0;
+        const bool scanned = rigid_scan_pieces > 1;
+        if (scanned) {
+            // The pieces' candidates in piece order: the serial scan's list.
+            rigid_scratch.candidates.clear();
+            for (std::size_t j = 0; j < rigid_scan_pieces; ++j) {
+                const std::uint32_t* found = rigid_scratch.staged.data() + core::piece_begin(n, j, rigid_scan_pieces);
+                rigid_scratch.candidates.insert(rigid_scratch.candidates.end(), found, found + rigid_scratch.staged_count[j]);
+            }
         }
+        collision::solve_particles_rigid(x.data(), x_prev.data(), v.data(), mat, rigids[r], r, 0, n, min_radius,
+                                         rigid_scratch, rigid_contacts, first, !scanned);
+        collision::solve_rigid_fixed(rigids[r], r, fixed, h, rigid_contacts, first);
+        break;
+    }
+    case kAfterIteration: {
+        if (!fixed.empty()) contacts.merge_staged(n, contact_pieces);
         // Attachments: C = |x - target| with compliance, before the pins, which still win.
         for (const auto& a : attachments) {
             P4& p = x[a.particle];
@@ -552,7 +579,7 @@ void World::step(float dt) {
     if (s.links_prepared_h != h) s.prepare_links(h);
     s.build_schedule(s.exec->workers());
     const auto t0 = std::chrono::steady_clock::now();
-    core::run_stages(*s.exec, s.schedule.data(), s.schedule.size(), s, t0);
+    core::run_stages(*s.exec, s.schedule.data(), s.schedule.size(), s, t0, s.spin_budget);
     double before = 0;
     for (const core::Stage& st : s.schedule) {
         const double ms = st.end_ms - before;

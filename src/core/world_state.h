@@ -4,6 +4,7 @@
 // world diverges from the original (SnapshotTest.* catch it).
 #pragma once
 
+#include <atomic>
 #include <cstdint>
 #include <limits>
 #include <memory>
@@ -141,6 +142,8 @@ struct World::State {
     std::vector<core::Stage> schedule;
     float step_h = 0;                   // this step's substep
     std::uint16_t contact_pieces = 1;   // pieces of the parallel contact pass
+    std::atomic<std::uint32_t> spin_budget{core::kMaxSpin};  // see core::run_stages
+    std::uint16_t rigid_scan_pieces = 1;  // pieces of the rigid candidate scans (1: in the solve)
     void build_schedule(int workers);
     // Piece `piece` of `pieces` of a stage (run_stages calls it from the workers).
     void run_stage(const core::Stage& stage, std::size_t piece, std::size_t pieces);
