@@ -46,25 +46,11 @@ Cage lattice(Vec3 min, Vec3 max, float spacing, int neighbourhood) {
                 c.positions.push_back({min.x + float(ix) * spacing, min.y + float(iy) * spacing,
                                        min.z + float(iz) * spacing});
 
-    const int offsets = detail::offset_count(neighbourhood);
-    auto index = [&](int ix, int iy, int iz) { return std::uint32_t(ix + nx * (iy + ny * iz)); };
-    // Colour class = offset x parity of the start point: two links of one offset whose start
-    // points share the parity of every coordinate cannot share a particle, because the
-    // offset is odd along some axis.
-    for (int o = 0; o < offsets; ++o) {
-        const int dx = kOffsets[o][0], dy = kOffsets[o][1], dz = kOffsets[o][2];
-        for (int parity = 0; parity < 8; ++parity) {
-            const int px = parity & 1, py = (parity >> 1) & 1, pz = (parity >> 2) & 1;
-            for (int iz = pz; iz < nz; iz += 2)
-                for (int iy = py; iy < ny; iy += 2)
-                    for (int ix = px; ix < nx; ix += 2) {
-                        int jx = ix + dx, jy = iy + dy, jz = iz + dz;
-                        if (jx < 0 || jx >= nx || jy < 0 || jy >= ny || jz < 0 || jz >= nz) continue;
-                        c.links.push_back({index(ix, iy, iz), index(jx, jy, jz)});
-                        c.link_colours.push_back(std::uint16_t(o * 8 + parity));
-                    }
-        }
-    }
+    auto index = [&](const int* g) { return std::uint32_t(g[0] + nx * (g[1] + ny * g[2])); };
+    detail::for_each_grid_link(nx, ny, nz, detail::offset_count(neighbourhood), [&](const int* i, const int* j, int colour) {
+        c.links.push_back({index(i), index(j)});
+        c.link_colours.push_back(std::uint16_t(colour));
+    });
     return c;
 }
 

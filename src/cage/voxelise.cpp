@@ -353,26 +353,17 @@ MeshCage from_mesh(const Mesh& mesh, float spacing, int neighbourhood, bool tets
                 " x " + metres(hi.y - lo.y) + " x " + metres(hi.z - lo.z) +
                 " m): the mesh is too thin or not closed; use a smaller spacing");
 
-    // Links as cage::lattice makes them, skipping pairs with a point outside: the offset x
-    // parity classes still share no particle, since the kept points are a subset.
-    const int offsets = detail::offset_count(neighbourhood);
-    for (int o = 0; o < offsets; ++o) {
-        const int dx = detail::kOffsets[o][0], dy = detail::kOffsets[o][1], dz = detail::kOffsets[o][2];
-        for (int parity = 0; parity < 8; ++parity) {
-            const int px = parity & 1, py = (parity >> 1) & 1, pz = (parity >> 2) & 1;
-            for (int iz = pz; iz < nz; iz += 2)
-                for (int iy = py; iy < ny; iy += 2)
-                    for (int ix = px; ix < nx; ix += 2) {
-                        const int jx = ix + dx, jy = iy + dy, jz = iz + dz;
-                        if (jx < 0 || jx >= nx || jy < 0 || jy >= ny || jz < 0 || jz >= nz) continue;
-                        const std::int32_t a = slot[std::size_t(ix + nx * (iy + ny * iz))];
-                        const std::int32_t b = slot[std::size_t(jx + nx * (jy + ny * jz))];
-                        if (a < 0 || b < 0) continue;
-                        c.links.push_back({std::uint32_t(a), std::uint32_t(b)});
-                        c.link_colours.push_back(std::uint16_t(o * 8 + parity));
-                    }
-        }
-    }
+    // Links as cage::lattice makes them, skipping pairs with a point outside: the colour
+    // classes still share no particle, since the kept points are a subset.
+    const auto slot_at = [&](const int* g) {
+        return slot[std::size_t(g[0]) + std::size_t(nx) * (std::size_t(g[1]) + std::size_t(ny) * std::size_t(g[2]))];
+    };
+    detail::for_each_grid_link(nx, ny, nz, detail::offset_count(neighbourhood), [&](const int* i, const int* j, int colour) {
+        const std::int32_t a = slot_at(i), b = slot_at(j);
+        if (a < 0 || b < 0) return;
+        c.links.push_back({std::uint32_t(a), std::uint32_t(b)});
+        c.link_colours.push_back(std::uint16_t(colour));
+    });
     if (tets)
         for (int iz = 0; iz + 1 < nz; ++iz)
             for (int iy = 0; iy + 1 < ny; ++iy)

@@ -88,6 +88,43 @@ __attribute__((target("avx512f,avx512vl,avx512dq"))) inline void store8(P4* x, c
     _mm256_store_pd(&x[idx[7]].x, _mm512_extractf64x4_pd(a3, 1));
 }
 
+// The same for 8 consecutive records x[i..i+7] (a colour's links run along the lattice's
+// rows, cage/neighbours.h): four 512-bit loads of two records each, no index loads and no
+// 256-bit inserts or extracts.
+__attribute__((target("avx512f,avx512vl,avx512dq"))) inline void load8_run(const P4* x, Rows8& r) {
+    const double* b = &x->x;
+    const __m512d a0 = _mm512_loadu_pd(b), a1 = _mm512_loadu_pd(b + 8);  // x0 y0 z0 w0 x1 y1 z1 w1, x2 .. w3
+    const __m512d a2 = _mm512_loadu_pd(b + 16), a3 = _mm512_loadu_pd(b + 24);
+    const __m512d t0 = _mm512_unpacklo_pd(a0, a1);  // x0 x2 z0 z2 x1 x3 z1 z3
+    const __m512d t1 = _mm512_unpackhi_pd(a0, a1);  // y0 y2 w0 w2 y1 y3 w1 w3
+    const __m512d t2 = _mm512_unpacklo_pd(a2, a3);  // x4 x6 z4 z6 x5 x7 z5 z7
+    const __m512d t3 = _mm512_unpackhi_pd(a2, a3);
+    const __m512i lo = _mm512_setr_epi64(0, 4, 1, 5, 8, 12, 9, 13), hi = _mm512_setr_epi64(2, 6, 3, 7, 10, 14, 11, 15);
+    r.x = _mm512_permutex2var_pd(t0, lo, t2), r.y = _mm512_permutex2var_pd(t1, lo, t3);
+    r.z = _mm512_permutex2var_pd(t0, hi, t2), r.w = _mm512_permutex2var_pd(t1, hi, t3);
+}
+
+__attribute__((target("avx512f,avx512vl,avx512dq"))) inline void store8_run(P4* x, const Rows8& r) {
+    const __m512i first = _mm512_setr_epi64(0, 2, 8, 10, 1, 3, 9, 11), second = _mm512_setr_epi64(4, 6, 12, 14, 5, 7, 13, 15);
+    const __m512d t0 = _mm512_permutex2var_pd(r.x, first, r.z), t2 = _mm512_permutex2var_pd(r.x, second, r.z);
+    const __m512d t1 = _mm512_permutex2var_pd(r.y, first, r.w), t3 = _mm512_permutex2var_pd(r.y, second, r.w);
+    double* b = &x->x;
+    _mm512_storeu_pd(b, _mm512_unpacklo_pd(t0, t1));
+    _mm512_storeu_pd(b + 8, _mm512_unpackhi_pd(t0, t1));
+    _mm512_storeu_pd(b + 16, _mm512_unpacklo_pd(t2, t3));
+    _mm512_storeu_pd(b + 24, _mm512_unpackhi_pd(t2, t3));
+}
+
+// Whether links k..k+7 join x[a..a+7] to x[b..b+7] (a = ia[k], b = ib[k]).
+__attribute__((target("avx512f,avx512vl,avx512dq"))) inline bool is_run(const std::uint32_t* ia, const std::uint32_t* ib) {
+    const __m256i step = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+    const __m256i ea = _mm256_add_epi32(_mm256_set1_epi32(int(ia[0])), step);
+    const __m256i eb = _mm256_add_epi32(_mm256_set1_epi32(int(ib[0])), step);
+    const __mmask8 m = _mm256_cmpeq_epi32_mask(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(ia)), ea) &
+                       _mm256_cmpeq_epi32_mask(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(ib)), eb);
+    return m == 0xFF;
+}
+
 template <bool kLambda>
 __attribute__((target("avx512f,avx512vl,avx512dq"))) void project_avx512(
     P4* __restrict x, const std::uint32_t* __restrict ia, const std::uint32_t* __restrict ib,
@@ -98,7 +135,11 @@ __attribute__((target("avx512f,avx512vl,avx512dq"))) void project_avx512(
     std::size_t k = begin;
     for (; k + 8 <= end; k += 8) {
         Rows8 p, q;
-        load8(x, ia + k, p), load8(x, ib + k, q);
+        const bool run = is_run(ia + k, ib + k);
+        if (run)
+            load8_run(x + ia[k], p), load8_run(x + ib[k], q);
+        else
+            load8(x, ia + k, p), load8(x, ib + k, q);
         // The inverse mass is the low half of each record's fourth double.
         const __m256 pw = _mm256_castsi256_ps(_mm512_cvtepi64_epi32(_mm512_castpd_si512(p.w)));
         const __m256 qw = _mm256_castsi256_ps(_mm512_cvtepi64_epi32(_mm512_castpd_si512(q.w)));
@@ -123,8 +164,12 @@ __attribute__((target("avx512f,avx512vl,avx512dq"))) void project_avx512(
         q.x = _mm512_sub_pd(q.x, _mm512_cvtps_pd(_mm256_mul_ps(sq, dx)));
         q.y = _mm512_sub_pd(q.y, _mm512_cvtps_pd(_mm256_mul_ps(sq, dy)));
         q.z = _mm512_sub_pd(q.z, _mm512_cvtps_pd(_mm256_mul_ps(sq, dz)));
-        store8(x, ia + k, p);
-        store8(x, ib + k, q);
+        if (run) {
+            store8_run(x + ia[k], p), store8_run(x + ib[k], q);
+        } else {
+            store8(x, ia + k, p);
+            store8(x, ib + k, q);
+        }
     }
     project_scalar<kLambda>(x, ia, ib, rest, alpha, inv_denom, lambda, inv_h2, k, end);
 }
