@@ -21,10 +21,26 @@ void solve_contacts(P4* x, const P4* x_prev, const Vec3* v, const ParticleMateri
     // Only non-plane colliders can be crossed within a substep.
     bool thin = false;
     for (const ColliderRt& c : colliders) thin = thin || c.type != ShapeType::plane;
+    // Planes only (a ground, walls): most particles are clear of all of them. The test in
+    // double against constants held in registers, apart from the full contact code below,
+    // which the compiler must otherwise reload after every store into x (2-3x the cost).
+    constexpr std::size_t kQuickPlanes = 4;
+    const bool quick = !thin && colliders.size() <= kQuickPlanes;
+    double pn[kQuickPlanes][4] = {};
+    for (std::size_t c = 0; quick && c < colliders.size(); ++c)
+        pn[c][0] = colliders[c].normal.x, pn[c][1] = colliders[c].normal.y, pn[c][2] = colliders[c].normal.z,
+        pn[c][3] = colliders[c].offset;
+    const std::size_t planes = colliders.size();
     for (std::size_t i = begin; i < end; ++i) {
         P4& p = x[i];
         if (p.w == 0) continue;
         const float r = mat.radius[i];
+        if (quick) {
+            bool near = false;
+            for (std::size_t c = 0; c < planes; ++c)
+                near = near || float(pn[c][0] * p.x + pn[c][1] * p.y + pn[c][2] * p.z - pn[c][3]) < r;
+            if (!near) continue;
+        }
         // This particle's contact: in the list from an earlier pass, staged in this one, or none yet.
         Contact* k = contacts.slot[i] >= 0 ? &contacts.list[std::size_t(contacts.slot[i])] : nullptr;
         // A particle that moved more than half its radius could have crossed a thin

@@ -230,8 +230,9 @@ enum Op : std::uint8_t {
     kAfterIteration, // serial: merge new contacts, attachments, pins; arg: iteration
     kPlasticity,     // serial: plastic flow and breaking
     kMaterialsAfter, // external: plastic tets, shape-matching rotations
-    kVelocities,     // parallel over particles: velocities from positions, damping
-    kEndSubstep,     // serial: rigid velocities, restitution and friction velocity passes
+    kContactVelocities,  // serial: contact particles' velocities, then the restitution passes
+    kVelocities,         // parallel over particles: the others' velocities from positions, damping
+    kVelocitiesPredict,  // kVelocities, then the next substep's kPredict, in one pass
 };
 enum Phase : std::uint8_t { kIntegrate, kConstraints, kCollision };
 constexpr std::uint32_t kReverse = 1u << 31, kFirstIteration = 1u << 30;
@@ -257,7 +258,9 @@ void World::State::build_schedule(int workers) {
         schedule.push_back({op, phase, tickets, arg, std::uint32_t(sub), external});
     };
     for (int sub = 0; sub < settings.substeps; ++sub) {
-        add(kPredict, kIntegrate, particle_pieces, sub);
+        // The first substep predicts alone; the others' prediction ran in the pass that
+        // took the previous substep's velocities (one pass over the particles, not two).
+        if (sub == 0) add(kPredict, kIntegrate, particle_pieces, sub);
         add(kBeginSubstep, kIntegrate, 1, sub);
         for (int it = 0; it < settings.iterations; ++it) {
             // Tets and shape matching after the links; a symmetric sweep mirrors the whole pass.
@@ -280,8 +283,47 @@ void World::State::build_schedule(int workers) {
         }
         if (any_plasticity) add(kPlasticity, kConstraints, 1, sub);
         if (!materials.empty()) add(kMaterialsAfter, kConstraints, 1, sub, 0, true);
-        add(kVelocities, kIntegrate, particle_pieces, sub);
-        add(kEndSubstep, kIntegrate, 1, sub);
+        add(kContactVelocities, kIntegrate, 1, sub);
+        add(sub + 1 < settings.substeps ? kVelocitiesPredict : kVelocities, kIntegrate, particle_pieces, sub);
+    }
+}
+
+void World::State::velocities_from_positions(std::size_t begin, std::size_t end) {
+    // Local pointers: the stores into v cannot alias them, so nothing is reloaded per particle.
+    const P4* __restrict px = x.data();
+    const P4* __restrict pp = x_prev.data();
+    Vec3* __restrict pv = v.data();
+    std::uint8_t* __restrict done = velocity_final.data();
+    const std::uint32_t* __restrict body = body_of.data();
+    const double* __restrict factor = body_velocity_factor.data();
+    for (std::size_t i = begin; i < end; ++i) {
+        if (done[i]) {
+            done[i] = 0;
+            continue;
+        }
+        if (px[i].w == 0) continue;
+        const double f = factor[body[i]];
+        pv[i] = {float((px[i].x - pp[i].x) * f), float((px[i].y - pp[i].y) * f), float((px[i].z - pp[i].z) * f)};
+    }
+}
+
+void World::State::predict(std::size_t begin, std::size_t end) {
+    // Position Verlet with the velocity kept explicitly.
+    const Vec3 dv = settings.gravity * step_h;
+    const double hd = step_h;
+    P4* __restrict px = x.data();
+    P4* __restrict pp = x_prev.data();
+    Vec3* __restrict pv = v.data();
+    for (std::size_t i = begin; i < end; ++i) {
+        pp[i] = px[i];
+        if (px[i].w == 0) {
+            pv[i] = {};
+            continue;
+        }
+        pv[i] += dv;
+        // In double, so (x - x_prev) / h gives v back to 1e-16: a float product here
+        // scaled every velocity by fl(h) fl(1/h) != 1 each substep, a drift of 1e-4 a second.
+        px[i].x += double(pv[i].x) * hd, px[i].y += double(pv[i].y) * hd, px[i].z += double(pv[i].z) * hd;
     }
 }
 
@@ -295,23 +337,9 @@ void World::State::run_stage(const core::Stage& stage, std::size_t piece, std::s
     const float inv_h = 1.0f / h, inv_h2 = inv_h * inv_h;
     const collision::ParticleMaterial mat{radius.data(), body_of.data(), body_friction.data(), body_restitution.data()};
     switch (Op(stage.op)) {
-    case kPredict: {
-        // Position Verlet with the velocity kept explicitly.
-        const Vec3 dv = settings.gravity * h;
-        const double hd = h;
-        for (std::size_t i = pb; i < pe; ++i) {
-            x_prev[i] = x[i];
-            if (x[i].w == 0) {
-                v[i] = {};
-                continue;
-            }
-            v[i] += dv;
-            // In double, so (x - x_prev) / h gives v back to 1e-16: a float product here
-            // scaled every velocity by fl(h) fl(1/h) != 1 each substep, a drift of 1e-4 a second.
-            x[i].x += double(v[i].x) * hd, x[i].y += double(v[i].y) * hd, x[i].z += double(v[i].z) * hd;
-        }
+    case kPredict:
+        predict(pb, pe);
         break;
-    }
     case kBeginSubstep: {
         for (auto& b : rigids) {
             if (!b.active && t_start + 0.5 * double(h) >= double(b.spawn_time)) b.active = true;
@@ -416,16 +444,17 @@ void World::State::run_stage(const core::Stage& stage, std::size_t piece, std::s
     case kMaterialsAfter:
         materials.after_substep(x.data(), *exec, h);
         break;
-    case kVelocities: {
-        const double inv_hd = 1.0 / double(h);
-        for (std::size_t i = pb; i < pe; ++i) {
-            if (x[i].w == 0) continue;
-            const double f = inv_hd * double(body_damping_factor[body_of[i]]);
-            v[i] = {float((x[i].x - x_prev[i].x) * f), float((x[i].y - x_prev[i].y) * f), float((x[i].z - x_prev[i].z) * f)};
-        }
-        break;
-    }
-    case kEndSubstep: {
+    case kContactVelocities: {
+        // Velocities of the particles the passes below change, first: the bulk pass then
+        // leaves them alone (velocity_final).
+        const auto take = [this](std::size_t i) {
+            if (velocity_final[i]) return;
+            velocity_from_positions(i);
+            velocity_final[i] = 1;
+        };
+        for (const auto& c : contacts.list) take(c.particle);
+        for (const auto& c : rigid_contacts)
+            if (c.particle >= 0) take(std::size_t(c.particle));
         const float g = length(settings.gravity);
         for (auto& b : rigids) collision::update_velocity(b, h);
         collision::contact_velocities(v.data(), contacts, h, g);
@@ -433,6 +462,15 @@ void World::State::run_stage(const core::Stage& stage, std::size_t piece, std::s
         ++substep_counter;
         break;
     }
+    case kVelocities:
+    case kVelocitiesPredict:
+        // In blocks that stay in L1 between the two loops.
+        for (std::size_t b = pb; b < pe; b += 256) {
+            const std::size_t e = std::min(b + 256, pe);
+            velocities_from_positions(b, e);
+            if (stage.op == kVelocitiesPredict) predict(b, e);
+        }
+        break;
     }
 }
 
@@ -523,6 +561,7 @@ BodyId World::add_body(const BodySettings& body) {
         s.mass.push_back(m);
         s.radius.push_back(body.radius);
         s.body_of.push_back(index);
+        s.velocity_final.push_back(0);
         if (pinned[i]) {
             s.pins.particle.push_back(rec.first + std::uint32_t(i));
             s.pins.target.push_back(p);
@@ -590,8 +629,11 @@ void World::step(float dt) {
     s.timings = {};
     s.events.clear();
     const float h = dt / float(s.settings.substeps);
-    for (std::size_t b = 0; b < s.bodies.size(); ++b)
+    s.body_velocity_factor.resize(s.bodies.size());  // grows only when bodies are added
+    for (std::size_t b = 0; b < s.bodies.size(); ++b) {
         s.body_damping_factor[b] = std::exp(-s.bodies[b].settings.damping * h);
+        s.body_velocity_factor[b] = (1.0 / double(h)) * double(s.body_damping_factor[b]);
+    }
     if (s.any_pairs) {
         // Candidate pairs for the whole step, with a margin for how far particles can close
         // in during it (capped: faster particles than that may pass each other).

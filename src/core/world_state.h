@@ -145,6 +145,18 @@ struct World::State {
     std::atomic<std::uint32_t> spin_budget{core::kMaxSpin};  // see core::run_stages
     std::uint16_t rigid_scan_pieces = 1;  // pieces of the rigid candidate scans (1: in the solve)
     void build_schedule(int workers);
+    // Particles [begin, end): x_prev = x, then the prediction of a substep of step_h.
+    void predict(std::size_t begin, std::size_t end);
+    // v from the substep's displacement, with the body's damping (pinned: left at 0).
+    void velocity_from_positions(std::size_t i) {
+        if (x[i].w == 0) return;
+        const double f = body_velocity_factor[body_of[i]];
+        v[i] = {float((x[i].x - x_prev[i].x) * f), float((x[i].y - x_prev[i].y) * f), float((x[i].z - x_prev[i].z) * f)};
+    }
+    void velocities_from_positions(std::size_t begin, std::size_t end);
+    std::vector<double> body_velocity_factor;  // per body, this step: (1 / h) * damping factor
+    // Per particle: its velocity was already taken this substep (a contact particle).
+    std::vector<std::uint8_t> velocity_final;
     // Piece `piece` of `pieces` of a stage (run_stages calls it from the workers).
     void run_stage(const core::Stage& stage, std::size_t piece, std::size_t pieces);
     void operator()(const core::Stage& stage, std::size_t piece, std::size_t pieces) { run_stage(stage, piece, pieces); }
