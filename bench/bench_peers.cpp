@@ -19,6 +19,7 @@
 #include <ctime>
 #include <cmath>
 #include <memory>
+#include <thread>
 #include <vector>
 
 #include "pbdeform/cage.h"
@@ -256,7 +257,40 @@ void BM_BulletHit(benchmark::State& state) {
 }
 #endif
 
+// What the machine gives two threads right now: the same compute loop (no memory traffic,
+// no sharing) on one thread, then on two at once. 2 means two whole cores; on a shared or
+// oversubscribed machine it is less, and no two-thread speedup can exceed it. bench.sh
+// runs it next to every two-thread figure it reports.
+double probe_loop(long n) {
+    double a = 1.0001, b = 0;
+    for (long i = 0; i < n; ++i) b = b * a + 1e-9, a = a * 0.9999999 + 1e-7;
+    return a + b;
+}
+
+void BM_TwoThreadProbe(benchmark::State& state) {
+    constexpr long kLoop = 100'000'000;
+    double parallelism = 0;
+    volatile double sink = 0;
+    for (auto _ : state) {
+        auto t0 = std::chrono::steady_clock::now();
+        sink = sink + probe_loop(kLoop);
+        const double one = seconds(t0);
+        t0 = std::chrono::steady_clock::now();
+        double other = 0;
+        std::thread worker([&] { other = probe_loop(kLoop); });
+        sink = sink + probe_loop(kLoop);
+        worker.join();
+        sink = sink + other;
+        const double two = seconds(t0);
+        state.SetIterationTime(two);
+        parallelism = 2 * one / two;
+    }
+    state.counters["parallelism"] = parallelism;
+}
+
 }  // namespace
+
+BENCHMARK(BM_TwoThreadProbe)->Iterations(1)->UseManualTime()->Unit(benchmark::kMillisecond);
 
 // Peers on the sizes the issue compares, then the scaling run and the thread speedup.
 BENCHMARK(BM_PbdeformHit)->ArgsProduct({{10, 16, 24, 32, 48}, {1, 2}})->Iterations(1)->UseManualTime()->Unit(benchmark::kMillisecond);

@@ -26,6 +26,11 @@ for t in "${targets[@]}"; do
   "$build/bench/$t" --benchmark_repetitions="$reps" --benchmark_filter="$filter" \
     --benchmark_format=console --benchmark_out_format=json --benchmark_out="$out/$t.json" >&2
 done
+# The two-thread probe again, after everything: it ran first inside bench_peers.
+if [ -x "$build/bench/bench_peers" ]; then
+  "$build/bench/bench_peers" --benchmark_repetitions="$reps" --benchmark_filter=BM_TwoThreadProbe \
+    --benchmark_format=console --benchmark_out_format=json --benchmark_out="$out/probe_after.json" >&2
+fi
 load_after=$(cut -d' ' -f1-3 /proc/loadavg)
 cpu=$(lscpu | sed -n 's/^Model name:[[:space:]]*//p' | head -1)
 flags=$(lscpu | grep -o -w -E 'avx2|avx512f' | sort -u | tr '\n' ' ')
@@ -47,6 +52,12 @@ def spread(values, fmt):
     v = sorted(values)
     med = statistics.median(v)
     return (fmt % med) + " (" + (fmt % v[0]) + "-" + (fmt % v[-1]) + ")", med
+
+probe = {}  # "before" / "after" -> parallelism of each repetition of BM_TwoThreadProbe
+for (f, name), v in list(runs.items()):
+    if name.startswith("BM_TwoThreadProbe"):
+        probe["after" if f == "probe_after" else "before"] = sorted(r["parallelism"] for r in v)
+        del runs[(f, name)]
 
 def args(name):  # BM_X/24/2/iterations:1/manual_time -> [24, 2]
     return [int(p) for p in name.split("/")[1:] if p.isdigit()]
@@ -94,6 +105,10 @@ if peers:
             med[(n, t)] = (statistics.median(r["ms_per_frame"] for r in v), v[0]["particles"],
                            min(r["ms_per_frame"] for r in v), max(r["ms_per_frame"] for r in v))
     print("\n### Two threads against one (pbdeform, wall clock)\n")
+    if probe:
+        desc = "; ".join(f"{k} the runs: " + ", ".join(f"{x:.2f}x" for x in probe[k]) for k in ("before", "after") if k in probe)
+        print("What the machine gave two threads during this run (bench_peers' BM_TwoThreadProbe: one compute loop, then two")
+        print(f"at once; 2.00x is two whole cores, and no speedup below can exceed it): {desc}.\n")
     print("| scene | 1 thread ms | 2 threads ms | speedup (median) | speedup range (worst-best) |")
     print("|---|---|---|---|---|")
     for n in sorted({k[0] for k in med}):
