@@ -34,6 +34,18 @@ Sweep make_sweep(int n) {
     std::vector<std::uint32_t> order(c.links.size());
     std::iota(order.begin(), order.end(), 0u);
     std::stable_sort(order.begin(), order.end(), [&](auto a, auto b) { return c.link_colours[a] < c.link_colours[b]; });
+    // Within each colour, whole row blocks first, as the World lays links out.
+    {
+        std::vector<std::uint32_t> ea(order.size()), eb(order.size()), run, by_colour = order;
+        for (std::size_t i = 0; i < order.size(); ++i) ea[i] = c.links[order[i]][0], eb[i] = c.links[order[i]][1];
+        for (std::size_t cb = 0; cb < order.size();) {
+            std::size_t ce = cb;
+            while (ce < order.size() && c.link_colours[by_colour[ce]] == c.link_colours[by_colour[cb]]) ++ce;
+            constraints::runs_first(ea.data(), eb.data(), cb, ce, run);
+            for (std::size_t k = cb; k < ce; ++k) order[k] = by_colour[cb + run[k - cb]];
+            cb = ce;
+        }
+    }
     s.links.resize(order.size());
     s.colour_begin.assign(std::size_t(*std::max_element(c.link_colours.begin(), c.link_colours.end())) + 2, 0);
     for (std::size_t i = 0; i < order.size(); ++i) {

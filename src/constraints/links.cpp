@@ -285,6 +285,25 @@ void project_links(P4* x, LinkArrays& l, float inv_h2, std::size_t begin, std::s
     project_links(x, l, inv_h2, begin, end, with_lambda, kBest);
 }
 
+void runs_first(const std::uint32_t* a, const std::uint32_t* b, std::size_t begin, std::size_t end,
+                std::vector<std::uint32_t>& order) {
+    order.clear();
+    // Two passes over the runs: their whole blocks, then their remainders.
+    for (std::size_t k = begin; k < end;) {
+        std::size_t r = k + 1;
+        while (r < end && a[r] == a[r - 1] + 1 && b[r] == b[r - 1] + 1) ++r;
+        const std::size_t whole = k + (r - k) / 8 * 8;
+        for (std::size_t i = k; i < whole; ++i) order.push_back(std::uint32_t(i - begin));
+        k = r;
+    }
+    for (std::size_t k = begin; k < end;) {
+        std::size_t r = k + 1;
+        while (r < end && a[r] == a[r - 1] + 1 && b[r] == b[r - 1] + 1) ++r;
+        for (std::size_t i = k + (r - k) / 8 * 8; i < r; ++i) order.push_back(std::uint32_t(i - begin));
+        k = r;
+    }
+}
+
 void prepare_links(const P4* x, LinkArrays& l, float inv_h2) {
     l.inv_denom.resize(l.size());
     for (std::size_t k = 0; k < l.size(); ++k) {

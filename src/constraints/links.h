@@ -40,6 +40,13 @@ struct LinkArrays {
     }
 };
 
+// The order to give links [begin, end) of one colour (ends a[k], b[k]) so the kernel's
+// contiguous path runs without a mispredicted branch per block: whole blocks of 8 links
+// along a row of particles (a = a0 + i, b = b0 + i) first, in their order, then the rest in
+// theirs. order[j] = the index (from begin) of the link that goes j-th.
+void runs_first(const std::uint32_t* a, const std::uint32_t* b, std::size_t begin, std::size_t end,
+                std::vector<std::uint32_t>& order);
+
 // Fills inv_denom for a substep whose 1 / h^2 is inv_h2 (after the links, their compliances
 // or the substep changed).
 void prepare_links(const P4* x, LinkArrays& links, float inv_h2);

@@ -87,34 +87,23 @@ void World::State::rebuild_links() {
             colours = std::max<std::uint16_t>(colours, std::uint16_t(bodies[bi].link_colours[k] + 1));
         }
     std::stable_sort(recs.begin(), recs.end(), [](const Rec& a, const Rec& b) { return a.colour < b.colour; });
-    // Within a colour: whole blocks of 8 links along a row of particles first (a = a0 + i,
-    // b = b0 + i: the kernel's contiguous path), the rest after them, so the kernel's choice
-    // of path is predictable (one switch per colour, not one guess per block).
-    const auto ends = [&](const Rec& r) {
-        const BodyRec& b = bodies[r.body];
-        const Link& l = b.settings.cage.links[r.local];
-        return std::pair{b.first + l[0], b.first + l[1]};
-    };
-    std::vector<Rec> rest;
-    for (std::size_t cb = 0; cb < recs.size();) {
-        std::size_t ce = cb;
-        while (ce < recs.size() && recs[ce].colour == recs[cb].colour) ++ce;
-        std::size_t out = cb;
-        rest.clear();
-        for (std::size_t k = cb; k < ce;) {
-            std::size_t r = k + 1;
-            for (auto prev = ends(recs[k]); r < ce; ++r) {
-                const auto e = ends(recs[r]);
-                if (e.first != prev.first + 1 || e.second != prev.second + 1) break;
-                prev = e;
-            }
-            const std::size_t whole = k + (r - k) / 8 * 8;
-            for (std::size_t i = k; i < whole; ++i) recs[out++] = recs[i];  // out <= i: in place
-            rest.insert(rest.end(), recs.begin() + std::ptrdiff_t(whole), recs.begin() + std::ptrdiff_t(r));
-            k = r;
+    // Within a colour: whole blocks of 8 links along a row of particles first (the kernel's
+    // contiguous path), the rest after them (constraints::runs_first).
+    std::vector<std::uint32_t> ends_a(recs.size()), ends_b(recs.size()), order;
+    for (std::size_t k = 0; k < recs.size(); ++k) {
+        const BodyRec& b = bodies[recs[k].body];
+        const Link& l = b.settings.cage.links[recs[k].local];
+        ends_a[k] = b.first + l[0], ends_b[k] = b.first + l[1];
+    }
+    {
+        std::vector<Rec> by_colour = recs;
+        for (std::size_t cb = 0; cb < recs.size();) {
+            std::size_t ce = cb;
+            while (ce < recs.size() && recs[ce].colour == recs[cb].colour) ++ce;
+            constraints::runs_first(ends_a.data(), ends_b.data(), cb, ce, order);
+            for (std::size_t k = cb; k < ce; ++k) recs[k] = by_colour[cb + order[k - cb]];
+            cb = ce;
         }
-        std::copy(rest.begin(), rest.end(), recs.begin() + std::ptrdiff_t(out));
-        cb = ce;
     }
 
     constraints::LinkArrays old = std::move(links);
