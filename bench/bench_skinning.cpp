@@ -5,8 +5,11 @@
 
 #include <array>
 #include <cmath>
+#include <memory>
+#include <string>
 #include <vector>
 
+#include "pbdeform/executor.h"
 #include "pbdeform/mesh.h"
 #include "pbdeform/rotation.h"
 #include "pbdeform/skin.h"
@@ -67,20 +70,30 @@ void BM_Bind(benchmark::State& state) {
 }
 BENCHMARK(BM_Bind)->Arg(4)->Unit(benchmark::kMillisecond);
 
+// Args: {method (0 LBS, 1 DQS), threads}. threads 1: no executor (serial, the calling
+// thread); more: a oneTBB executor of that many threads, timed in real time.
 void BM_SkinUpdate(benchmark::State& state) {
     const Scene& s = scene();
     const auto method = state.range(0) == 0 ? SkinSettings::Method::linear : SkinSettings::Method::dual_quaternion;
+    const int threads = int(state.range(1));
+    const std::unique_ptr<TaskExecutor> exec = threads > 1 ? make_tbb_executor(threads) : nullptr;
     Skin skin(s.mesh, s.rest, s.links, {.max_influences = 4, .method = method});
-    skin.update(s.pose[0]);
+    skin.update(s.pose[0], exec.get());
     int frame = 0;
     for (auto _ : state) {
-        skin.update(s.pose[++frame & 1]);
+        skin.update(s.pose[++frame & 1], exec.get());
         benchmark::DoNotOptimize(skin.positions().data());
     }
-    state.SetLabel(state.range(0) == 0 ? "LBS" : "DQS");
+    state.SetLabel(std::string(state.range(0) == 0 ? "LBS" : "DQS") + ", " + std::to_string(threads) + " thread" +
+                   (threads > 1 ? "s" : ""));
     state.counters["vertices"] = double(s.mesh.positions.size());
+    // Time of the whole update (particle frames included) per vertex, shown in ns.
+    state.counters["ns_per_vertex"] = benchmark::Counter(double(s.mesh.positions.size()),
+                                                         benchmark::Counter::kIsIterationInvariantRate |
+                                                             benchmark::Counter::kInvert);
 }
-BENCHMARK(BM_SkinUpdate)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_SkinUpdate)->Args({0, 1})->Args({1, 1})->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_SkinUpdate)->Args({0, 2})->Args({1, 2})->UseRealTime()->Unit(benchmark::kMillisecond);
 
 // The whole particle-frame pass of Skin::update (A_i from 26 neighbours, extraction,
 // rotation matrix): a skin with no vertices does nothing else.

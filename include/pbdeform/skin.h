@@ -79,7 +79,14 @@ public:
     std::span<const Vec3> influence_offsets() const { return influence_offset_; }  // v - X_j
 
 private:
+    // Per particle, once per update: the columns of R_j and t_j = x_j - R_j X_j (the affine
+    // map of linear blend skinning, v -> R_j v + t_j), lane 3 zero; 64 bytes, one cache line.
+    struct alignas(16) Affine {
+        float c0[4], c1[4], c2[4], t[4];
+    };
+
     void update_particles(std::size_t begin, std::size_t end);
+    template <int K>
     void update_vertices_linear(std::size_t begin, std::size_t end);
     void update_vertices_dual_quaternion(std::size_t begin, std::size_t end);
 
@@ -95,11 +102,13 @@ private:
     std::vector<uint32_t> influence_particle_;
     std::vector<float> influence_weight_;
     std::vector<Vec3> influence_offset_;
+    std::vector<Vec3> rest_positions_;  // of the mesh
     std::vector<Vec3> rest_normals_;
 
     std::vector<Mat3> frames_;     // scratch: A_i
     std::vector<Quat> rotations_;  // per particle, kept between updates as the warm start
     std::vector<Mat3> rotation_matrices_;
+    std::vector<Affine> affine_;  // per particle, from this update
     bool cold_ = true;
     std::span<const Vec3> current_;  // the particles of the update in progress
     Mesh deformed_;

@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
+#include <limits>
 #include <stdexcept>
 #include <string>
 
@@ -16,6 +18,32 @@ namespace {
 constexpr int max_supported_influences = 8;
 constexpr std::size_t particle_grain = 64;
 constexpr std::size_t vertex_grain = 1024;
+// The skinning loops: 2048 vertices are about 10 us of work, so a fork costs little beside them.
+constexpr std::size_t skin_grain = 2048;
+
+// Four floats in one SSE/NEON register (GCC and Clang vector extension); arithmetic is
+// lane-wise IEEE, scalar operands are broadcast. With -ffp-contract=off nothing is fused,
+// so every lane rounds as the scalar expression would.
+typedef float V4 __attribute__((vector_size(16)));
+
+// Below this squared length a blended normal counts as cancelled (1 / its length would
+// overflow).
+constexpr float min_normal_length2 = std::numeric_limits<float>::min();
+
+// Lane-wise correctly rounded square root, as std::sqrt.
+inline V4 sqrt4(V4 a) {
+#if defined(__SSE__)
+    return __builtin_ia32_sqrtps(a);
+#else
+    return V4{std::sqrt(a[0]), std::sqrt(a[1]), std::sqrt(a[2]), std::sqrt(a[3])};
+#endif
+}
+
+inline V4 load4(const float* p) {
+    V4 v;
+    std::memcpy(&v, p, sizeof v);
+    return v;
+}
 
 struct ParticleCloud {
     std::span<const Vec3> points;
@@ -146,6 +174,7 @@ Skin::Skin(const Mesh& rest_mesh, std::span<const Vec3> rest_particles,
         }
     });
 
+    rest_positions_ = rest_mesh.positions;
     rest_normals_ = rest_mesh.normals;
     if (rest_normals_.empty() && nv > 0) {
         Mesh copy = rest_mesh;
@@ -160,6 +189,7 @@ Skin::Skin(const Mesh& rest_mesh, std::span<const Vec3> rest_particles,
     frames_.assign(np, Mat3::zero());
     rotations_.assign(np, Quat{});
     rotation_matrices_.assign(np, Mat3{});
+    affine_.assign(np, Affine{{1, 0, 0, 0}, {0, 1, 0, 0}, {0, 0, 1, 0}, {0, 0, 0, 0}});
     deformed_.name = rest_mesh.name;
     deformed_.positions = rest_mesh.positions;
     deformed_.normals = rest_normals_;
@@ -192,10 +222,26 @@ void Skin::update(std::span<const Vec3> particles, TaskExecutor* exec) {
     ex.parallel_for(rest_particles_.size(), particle_grain,
                     [this](std::size_t begin, std::size_t end) { update_particles(begin, end); });
     cold_ = false;
-    if (settings_.method == SkinSettings::Method::linear)
-        ex.parallel_for(vertex_count(), vertex_grain,
-                        [this](std::size_t begin, std::size_t end) { update_vertices_linear(begin, end); });
-    else
+    if (settings_.method == SkinSettings::Method::linear) {
+        // One loop per influence count, so the blend below is unrolled.
+        switch (k_) {
+#define PBDEFORM_SKIN_LINEAR(K)                                                                            \
+    case K:                                                                                                \
+        ex.parallel_for(vertex_count(), skin_grain,                                                        \
+                        [this](std::size_t begin, std::size_t end) { update_vertices_linear<K>(begin, end); }); \
+        break;
+            PBDEFORM_SKIN_LINEAR(1)
+            PBDEFORM_SKIN_LINEAR(2)
+            PBDEFORM_SKIN_LINEAR(3)
+            PBDEFORM_SKIN_LINEAR(4)
+            PBDEFORM_SKIN_LINEAR(5)
+            PBDEFORM_SKIN_LINEAR(6)
+            PBDEFORM_SKIN_LINEAR(7)
+            PBDEFORM_SKIN_LINEAR(8)
+#undef PBDEFORM_SKIN_LINEAR
+            default: break;  // k_ is 1..max_supported_influences
+        }
+    } else
         ex.parallel_for(vertex_count(), vertex_grain,
                         [this](std::size_t begin, std::size_t end) { update_vertices_dual_quaternion(begin, end); });
     current_ = {};
@@ -225,27 +271,78 @@ void Skin::update_particles(std::size_t begin, std::size_t end) {
     }
     extract_rotations(std::span<const Mat3>(frames_).subspan(begin, end - begin),
                       std::span<Quat>(rotations_).subspan(begin, end - begin), settings_.rotation_iterations);
-    for (std::size_t i = begin; i < end; ++i) rotation_matrices_[i] = matrix_of(rotations_[i]);
+    for (std::size_t i = begin; i < end; ++i) {
+        const Mat3 r = matrix_of(rotations_[i]);
+        rotation_matrices_[i] = r;
+        const Vec3 t = x[i] - r * rest_particles_[i];
+        affine_[i] = {{r.m[0][0], r.m[1][0], r.m[2][0], 0},
+                      {r.m[0][1], r.m[1][1], r.m[2][1], 0},
+                      {r.m[0][2], r.m[1][2], r.m[2][2], 0},
+                      {t.x, t.y, t.z, 0}};
+    }
 }
 
+// Linear blend: the vertex's affine map is M = sum_s w_s [R_s | t_s], then pos = M (v, 1) and
+// the normal M's rotation part times n0, the same as sum_s w_s (R_s (v - X_s) + x_s) and
+// sum_s w_s R_s n0. Per vertex: K loads of one cache line and 16 lane-wise multiply-adds
+// each, from contiguous particle indices and weights.
+template <int K>
 void Skin::update_vertices_linear(std::size_t begin, std::size_t end) {
-    const std::span<const Vec3> x = current_;
-    const std::size_t k = std::size_t(k_);
-    for (std::size_t v = begin; v < end; ++v) {
-        const uint32_t* p = &influence_particle_[v * k];
-        const float* w = &influence_weight_[v * k];
-        const Vec3* o = &influence_offset_[v * k];
-        const Vec3 n0 = rest_normals_[v];
-        Vec3 pos{}, nrm{};
-        for (std::size_t s = 0; s < k; ++s) {
-            const Mat3& r = rotation_matrices_[p[s]];
-            pos += w[s] * (r * o[s] + x[p[s]]);
-            nrm += w[s] * (r * n0);
+    const uint32_t* __restrict particle = influence_particle_.data();
+    const float* __restrict weight = influence_weight_.data();
+    const Affine* __restrict affine = affine_.data();
+    const Vec3* __restrict rest_position = rest_positions_.data();
+    const Vec3* __restrict rest_normal = rest_normals_.data();
+    Vec3* __restrict out_position = deformed_.positions.data();
+    Vec3* __restrict out_normal = deformed_.normals.data();
+    // Groups of four vertices share one vector square root and division for their normals;
+    // every lane rounds as the scalar operations would, so a vertex's result does not
+    // depend on the group (nor the range) it falls in.
+    for (std::size_t v0 = begin; v0 < end; v0 += 4) {
+        const std::size_t n = std::min<std::size_t>(4, end - v0);
+        V4 nrm[4] = {{1, 0, 0, 0}, {1, 0, 0, 0}, {1, 0, 0, 0}, {1, 0, 0, 0}};  // lanes past end: unit
+        for (std::size_t g = 0; g < n; ++g) {
+            const std::size_t v = v0 + g;
+            const uint32_t* p = particle + v * K;
+            const float* w = weight + v * K;
+            const Affine& a0 = affine[p[0]];
+            V4 m0 = load4(a0.c0) * w[0], m1 = load4(a0.c1) * w[0], m2 = load4(a0.c2) * w[0];
+            V4 m3 = load4(a0.t) * w[0];
+            for (int s = 1; s < K; ++s) {
+                const Affine& a = affine[p[s]];
+                m0 += load4(a.c0) * w[s];
+                m1 += load4(a.c1) * w[s];
+                m2 += load4(a.c2) * w[s];
+                m3 += load4(a.t) * w[s];
+            }
+            const Vec3 x0 = rest_position[v], n0 = rest_normal[v];
+            const V4 pos = ((m0 * x0.x + m1 * x0.y) + m2 * x0.z) + m3;
+            out_position[v] = {pos[0], pos[1], pos[2]};
+            nrm[g] = (m0 * n0.x + m1 * n0.y) + m2 * n0.z;
         }
-        deformed_.positions[v] = pos;
-        // Opposed rotations can cancel the blend: then the nearest particle's alone.
-        const Vec3 unit = normalize(nrm);
-        deformed_.normals[v] = unit == Vec3{} ? normalize(rotation_matrices_[p[0]] * n0) : unit;
+        // Squared lengths of the four normals, (x x + y y) + z z lane by lane.
+        const V4 t0 = __builtin_shufflevector(nrm[0], nrm[1], 0, 4, 1, 5);  // x0 x1 y0 y1
+        const V4 t1 = __builtin_shufflevector(nrm[2], nrm[3], 0, 4, 1, 5);  // x2 x3 y2 y3
+        const V4 t2 = __builtin_shufflevector(nrm[0], nrm[1], 2, 6, 3, 7);  // z0 z1 . .
+        const V4 t3 = __builtin_shufflevector(nrm[2], nrm[3], 2, 6, 3, 7);  // z2 z3 . .
+        const V4 nx = __builtin_shufflevector(t0, t1, 0, 1, 4, 5);
+        const V4 ny = __builtin_shufflevector(t0, t1, 2, 3, 6, 7);
+        const V4 nz = __builtin_shufflevector(t2, t3, 0, 1, 4, 5);
+        const V4 len2 = (nx * nx + ny * ny) + nz * nz;
+        const V4 inv = 1.0f / sqrt4(len2);
+        for (std::size_t g = 0; g < n; ++g) {
+            const std::size_t v = v0 + g;
+            if (len2[g] >= min_normal_length2) {
+                const V4 u = nrm[g] * inv[g];
+                out_normal[v] = {u[0], u[1], u[2]};
+            } else {
+                // Opposed rotations cancelled the blend: the nearest particle's rotation alone.
+                const Affine& a0 = affine[particle[v * K]];
+                const Vec3 n0 = rest_normal[v];
+                const V4 r = (load4(a0.c0) * n0.x + load4(a0.c1) * n0.y) + load4(a0.c2) * n0.z;
+                out_normal[v] = normalize(Vec3{r[0], r[1], r[2]});
+            }
+        }
     }
 }
 
