@@ -253,20 +253,23 @@ void Skin::update_particles(std::size_t begin, std::size_t end) {
         // A = sum_j (x_j - x_i) / |D| (D / |D|)^T with D = X_j - X_i; the product of the two
         // scaled vectors keeps the rest A exactly symmetric, so the rest rotation is exactly
         // the identity.
-        float a[3][3] = {};
-        const Vec3 xi = x[i];
+        // Column c of A accumulates d * n_c, lane r: d_r * n_c, as the scalar form would.
+        const V4 xi{x[i].x, x[i].y, x[i].z, 0};
+        V4 a0{}, a1{}, a2{};
         for (uint32_t e = neighbour_begin_[i]; e < neighbour_begin_[i + 1]; ++e) {
-            const Vec3 d = (x[neighbour_[e]] - xi) * neighbour_inv_length_[e];
+            const Vec3 xj = x[neighbour_[e]];
+            const V4 d = (V4{xj.x, xj.y, xj.z, 0} - xi) * neighbour_inv_length_[e];
             const Vec3 n = neighbour_direction_[e];
-            for (int r = 0; r < 3; ++r) {
-                a[r][0] += d[r] * n.x;
-                a[r][1] += d[r] * n.y;
-                a[r][2] += d[r] * n.z;
-            }
+            a0 += d * n.x;
+            a1 += d * n.y;
+            a2 += d * n.z;
         }
         Mat3& f = frames_[i];
-        for (int r = 0; r < 3; ++r)
-            for (int c = 0; c < 3; ++c) f.m[r][c] = a[r][c];
+        for (int r = 0; r < 3; ++r) {
+            f.m[r][0] = a0[r];
+            f.m[r][1] = a1[r];
+            f.m[r][2] = a2[r];
+        }
         if (cold_) rotations_[i] = quat_from_matrix(f);
     }
     extract_rotations(std::span<const Mat3>(frames_).subspan(begin, end - begin),
