@@ -13,7 +13,9 @@
 #include "alloc_counter.h"
 #include "pbdeform/mesh.h"
 #include "pbdeform/rotation.h"
+#include "pbdeform/executor.h"
 #include "pbdeform/skin.h"
+#include "skinning/skin_kernel.h"
 #include "test_util.h"
 
 // Counts heap allocations so a test can check that Skin::update (and World::step, in
@@ -241,6 +243,52 @@ TEST(Skin, TwoThreadsBitIdentical) {
     }
 }
 
+// The same with the oneTBB executor the benchmarks use, on the benchmark-sized grain: ranges
+// split wherever TBB's workers take them.
+TEST(Skin, TbbTwoThreadsBitIdentical) {
+    const Mesh box = make_rounded_box({0.5f, 0.5f, 0.5f}, 0.1f, 10);  // ~12k vertices: several ranges
+    const Lattice cage = make_lattice(9, -0.5f, 0.5f);
+    const auto tbb2 = make_tbb_executor(2);
+    for (auto method : methods) {
+        Skin serial(box, cage.positions, cage.links, {.method = method});
+        Skin parallel(box, cage.positions, cage.links, {.method = method}, tbb2.get());
+        for (int frame = 0; frame < 4; ++frame) {
+            std::vector<Vec3> x;
+            for (Vec3 p : cage.positions) x.push_back(deform(p, 0.3f * float(frame)));
+            serial.update(x);
+            parallel.update(x, tbb2.get());
+            for (std::size_t v = 0; v < serial.vertex_count(); ++v) {
+                ASSERT_EQ(serial.positions()[v], parallel.positions()[v]) << "vertex " << v;
+                ASSERT_EQ(serial.normals()[v], parallel.normals()[v]) << "vertex " << v;
+            }
+        }
+    }
+}
+
+// The instruction-set paths of the linear blend agree bit for bit (on a CPU without AVX
+// both runs take the portable path).
+TEST(Skin, KernelPathsAgreeBitForBit) {
+    using skinning::SkinKernel;
+    const Mesh box = test_box();
+    const Lattice cage = make_lattice(9, -0.5f, 0.5f);
+    std::printf("best skin kernel: %s\n", skinning::best_skin_kernel() == SkinKernel::avx ? "avx" : "portable");
+    for (int influences : {1, 3, 4, 8}) {
+        std::vector<Vec3> x;
+        for (Vec3 p : cage.positions) x.push_back(deform(p, 0.7f));
+        Skin a(box, cage.positions, cage.links, {.max_influences = influences});
+        Skin b(box, cage.positions, cage.links, {.max_influences = influences});
+        skinning::set_skin_kernel(SkinKernel::portable);
+        a.update(x);
+        skinning::set_skin_kernel(SkinKernel::avx);
+        b.update(x);
+        skinning::set_skin_kernel(skinning::best_skin_kernel());
+        for (std::size_t v = 0; v < a.vertex_count(); ++v) {
+            ASSERT_EQ(a.positions()[v], b.positions()[v]) << influences << " influences, vertex " << v;
+            ASSERT_EQ(a.normals()[v], b.normals()[v]) << influences << " influences, vertex " << v;
+        }
+    }
+}
+
 TEST(Skin, UpdateDoesNotAllocate) {
     const Mesh box = test_box();
     const Lattice cage = make_lattice(9, -0.5f, 0.5f);
@@ -252,6 +300,23 @@ TEST(Skin, UpdateDoesNotAllocate) {
         const long before = g_allocations.load();
         skin.update(x);
         skin.update(x);
+        EXPECT_EQ(g_allocations.load(), before);
+    }
+}
+
+// Nor do the loop bodies handed to an executor (std::function keeps them in place).
+TEST(Skin, UpdateWithTbbExecutorDoesNotAllocate) {
+    const Mesh box = make_rounded_box({0.5f, 0.5f, 0.5f}, 0.1f, 10);
+    const Lattice cage = make_lattice(9, -0.5f, 0.5f);
+    std::vector<Vec3> x;
+    for (Vec3 p : cage.positions) x.push_back(deform(p, 0.5f));
+    const auto tbb2 = make_tbb_executor(2);
+    for (auto method : methods) {
+        Skin skin(box, cage.positions, cage.links, {.method = method});
+        skin.update(cage.positions, tbb2.get());  // warms the arena up
+        const long before = g_allocations.load();
+        skin.update(x, tbb2.get());
+        skin.update(x, tbb2.get());
         EXPECT_EQ(g_allocations.load(), before);
     }
 }

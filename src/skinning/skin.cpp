@@ -1,6 +1,7 @@
 #include "pbdeform/skin.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstring>
 #include <limits>
@@ -10,6 +11,11 @@
 #include <nanoflann.hpp>
 
 #include "pbdeform/rotation.h"
+#include "skinning/skin_kernel.h"
+
+#if defined(__x86_64__) && defined(__GNUC__)
+#define PBDEFORM_SKIN_X86 1
+#endif
 
 namespace pbdeform {
 
@@ -69,6 +75,126 @@ Mat3 matrix_of(Quat q) {
              {2 * (xy + wz), 1 - 2 * (xx + zz), 2 * (yz - wx)},
              {2 * (xz - wy), 2 * (yz + wx), 1 - 2 * (xx + yy)}}};
 }
+
+// Linear blend: the vertex's affine map is M = sum_s w_s [R_s | t_s], then pos = M (v, 1) and
+// the normal M's rotation part times n0, the same as sum_s w_s (R_s (v - X_s) + x_s) and
+// sum_s w_s R_s n0. Per vertex: K loads of one 64-byte particle record and 16 lane-wise
+// multiply-adds each, from contiguous particle indices and weights.
+struct LinearBlend {
+    const uint32_t* __restrict particle;  // k per vertex
+    const float* __restrict weight;       // k per vertex
+    const float* __restrict affine;       // 16 per particle: columns of R, t (lane 3 zero)
+    const Vec3* __restrict rest_position;
+    const Vec3* __restrict rest_normal;
+    Vec3* __restrict out_position;
+    Vec3* __restrict out_normal;
+};
+
+// Normals of four vertices from their blended (unnormalised) normals; lanes past n unused.
+// One vector square root and division for all four; every lane rounds as the scalar
+// operations would, so a vertex's result does not depend on the group (nor the range) it
+// falls in.
+inline void finish_normals(const LinearBlend& b, int k, std::size_t v0, std::size_t n, const V4 (&nrm)[4]) {
+    // Squared lengths, (x x + y y) + z z lane by lane.
+    const V4 t0 = __builtin_shufflevector(nrm[0], nrm[1], 0, 4, 1, 5);  // x0 x1 y0 y1
+    const V4 t1 = __builtin_shufflevector(nrm[2], nrm[3], 0, 4, 1, 5);  // x2 x3 y2 y3
+    const V4 t2 = __builtin_shufflevector(nrm[0], nrm[1], 2, 6, 3, 7);  // z0 z1 . .
+    const V4 t3 = __builtin_shufflevector(nrm[2], nrm[3], 2, 6, 3, 7);  // z2 z3 . .
+    const V4 nx = __builtin_shufflevector(t0, t1, 0, 1, 4, 5);
+    const V4 ny = __builtin_shufflevector(t0, t1, 2, 3, 6, 7);
+    const V4 nz = __builtin_shufflevector(t2, t3, 0, 1, 4, 5);
+    const V4 len2 = (nx * nx + ny * ny) + nz * nz;
+    const V4 inv = 1.0f / sqrt4(len2);
+    for (std::size_t g = 0; g < n; ++g) {
+        const std::size_t v = v0 + g;
+        if (len2[g] >= min_normal_length2) {
+            const V4 u = nrm[g] * inv[g];
+            b.out_normal[v] = {u[0], u[1], u[2]};
+        } else {
+            // Opposed rotations cancelled the blend: the nearest particle's rotation alone.
+            const float* a0 = b.affine + 16 * std::size_t(b.particle[v * std::size_t(k)]);
+            const Vec3 n0 = b.rest_normal[v];
+            const V4 r = (load4(a0) * n0.x + load4(a0 + 4) * n0.y) + load4(a0 + 8) * n0.z;
+            b.out_normal[v] = normalize(Vec3{r[0], r[1], r[2]});
+        }
+    }
+}
+
+template <int K>
+void blend_linear(const LinearBlend& b, std::size_t begin, std::size_t end) {
+    for (std::size_t v0 = begin; v0 < end; v0 += 4) {
+        const std::size_t n = std::min<std::size_t>(4, end - v0);
+        V4 nrm[4] = {{1, 0, 0, 0}, {1, 0, 0, 0}, {1, 0, 0, 0}, {1, 0, 0, 0}};  // lanes past end: unit
+        for (std::size_t g = 0; g < n; ++g) {
+            const std::size_t v = v0 + g;
+            const uint32_t* p = b.particle + v * K;
+            const float* w = b.weight + v * K;
+            const float* a = b.affine + 16 * std::size_t(p[0]);
+            V4 m0 = load4(a) * w[0], m1 = load4(a + 4) * w[0], m2 = load4(a + 8) * w[0], m3 = load4(a + 12) * w[0];
+            for (int s = 1; s < K; ++s) {
+                a = b.affine + 16 * std::size_t(p[s]);
+                m0 += load4(a) * w[s];
+                m1 += load4(a + 4) * w[s];
+                m2 += load4(a + 8) * w[s];
+                m3 += load4(a + 12) * w[s];
+            }
+            const Vec3 x0 = b.rest_position[v], n0 = b.rest_normal[v];
+            const V4 pos = ((m0 * x0.x + m1 * x0.y) + m2 * x0.z) + m3;
+            b.out_position[v] = {pos[0], pos[1], pos[2]};
+            nrm[g] = (m0 * n0.x + m1 * n0.y) + m2 * n0.z;
+        }
+        finish_normals(b, K, v0, n, nrm);
+    }
+}
+
+#ifdef PBDEFORM_SKIN_X86
+// blend_linear with the columns paired in 8-wide AVX registers: (c0 | c1) and (c2 | t),
+// the same operations lane by lane.
+template <int K>
+__attribute__((target("avx"))) void blend_linear_avx(const LinearBlend& b, std::size_t begin, std::size_t end) {
+    typedef float V8 __attribute__((vector_size(32)));
+    for (std::size_t v0 = begin; v0 < end; v0 += 4) {
+        const std::size_t n = std::min<std::size_t>(4, end - v0);
+        V4 nrm[4] = {{1, 0, 0, 0}, {1, 0, 0, 0}, {1, 0, 0, 0}, {1, 0, 0, 0}};
+        for (std::size_t g = 0; g < n; ++g) {
+            const std::size_t v = v0 + g;
+            const uint32_t* p = b.particle + v * K;
+            const float* w = b.weight + v * K;
+            const float* a = b.affine + 16 * std::size_t(p[0]);
+            V8 c01, c2t;
+            std::memcpy(&c01, a, sizeof c01);
+            std::memcpy(&c2t, a + 8, sizeof c2t);
+            V8 m01 = c01 * w[0], m23 = c2t * w[0];
+            for (int s = 1; s < K; ++s) {
+                a = b.affine + 16 * std::size_t(p[s]);
+                std::memcpy(&c01, a, sizeof c01);
+                std::memcpy(&c2t, a + 8, sizeof c2t);
+                m01 += c01 * w[s];
+                m23 += c2t * w[s];
+            }
+            const V4 m0 = __builtin_shufflevector(m01, m01, 0, 1, 2, 3);
+            const V4 m1 = __builtin_shufflevector(m01, m01, 4, 5, 6, 7);
+            const V4 m2 = __builtin_shufflevector(m23, m23, 0, 1, 2, 3);
+            const V4 m3 = __builtin_shufflevector(m23, m23, 4, 5, 6, 7);
+            const Vec3 x0 = b.rest_position[v], n0 = b.rest_normal[v];
+            const V4 pos = ((m0 * x0.x + m1 * x0.y) + m2 * x0.z) + m3;
+            b.out_position[v] = {pos[0], pos[1], pos[2]};
+            nrm[g] = (m0 * n0.x + m1 * n0.y) + m2 * n0.z;
+        }
+        finish_normals(b, K, v0, n, nrm);
+    }
+}
+
+skinning::SkinKernel detect_kernel() {
+    __builtin_cpu_init();
+    return __builtin_cpu_supports("avx") ? skinning::SkinKernel::avx : skinning::SkinKernel::portable;
+}
+#else
+skinning::SkinKernel detect_kernel() { return skinning::SkinKernel::portable; }
+#endif
+
+const skinning::SkinKernel g_best = detect_kernel();
+std::atomic<skinning::SkinKernel> g_kernel{g_best};
 
 TaskExecutor& executor_or_serial(TaskExecutor* exec, SerialExecutor& serial) { return exec ? *exec : serial; }
 
@@ -285,68 +411,15 @@ void Skin::update_particles(std::size_t begin, std::size_t end) {
     }
 }
 
-// Linear blend: the vertex's affine map is M = sum_s w_s [R_s | t_s], then pos = M (v, 1) and
-// the normal M's rotation part times n0, the same as sum_s w_s (R_s (v - X_s) + x_s) and
-// sum_s w_s R_s n0. Per vertex: K loads of one cache line and 16 lane-wise multiply-adds
-// each, from contiguous particle indices and weights.
 template <int K>
 void Skin::update_vertices_linear(std::size_t begin, std::size_t end) {
-    const uint32_t* __restrict particle = influence_particle_.data();
-    const float* __restrict weight = influence_weight_.data();
-    const Affine* __restrict affine = affine_.data();
-    const Vec3* __restrict rest_position = rest_positions_.data();
-    const Vec3* __restrict rest_normal = rest_normals_.data();
-    Vec3* __restrict out_position = deformed_.positions.data();
-    Vec3* __restrict out_normal = deformed_.normals.data();
-    // Groups of four vertices share one vector square root and division for their normals;
-    // every lane rounds as the scalar operations would, so a vertex's result does not
-    // depend on the group (nor the range) it falls in.
-    for (std::size_t v0 = begin; v0 < end; v0 += 4) {
-        const std::size_t n = std::min<std::size_t>(4, end - v0);
-        V4 nrm[4] = {{1, 0, 0, 0}, {1, 0, 0, 0}, {1, 0, 0, 0}, {1, 0, 0, 0}};  // lanes past end: unit
-        for (std::size_t g = 0; g < n; ++g) {
-            const std::size_t v = v0 + g;
-            const uint32_t* p = particle + v * K;
-            const float* w = weight + v * K;
-            const Affine& a0 = affine[p[0]];
-            V4 m0 = load4(a0.c0) * w[0], m1 = load4(a0.c1) * w[0], m2 = load4(a0.c2) * w[0];
-            V4 m3 = load4(a0.t) * w[0];
-            for (int s = 1; s < K; ++s) {
-                const Affine& a = affine[p[s]];
-                m0 += load4(a.c0) * w[s];
-                m1 += load4(a.c1) * w[s];
-                m2 += load4(a.c2) * w[s];
-                m3 += load4(a.t) * w[s];
-            }
-            const Vec3 x0 = rest_position[v], n0 = rest_normal[v];
-            const V4 pos = ((m0 * x0.x + m1 * x0.y) + m2 * x0.z) + m3;
-            out_position[v] = {pos[0], pos[1], pos[2]};
-            nrm[g] = (m0 * n0.x + m1 * n0.y) + m2 * n0.z;
-        }
-        // Squared lengths of the four normals, (x x + y y) + z z lane by lane.
-        const V4 t0 = __builtin_shufflevector(nrm[0], nrm[1], 0, 4, 1, 5);  // x0 x1 y0 y1
-        const V4 t1 = __builtin_shufflevector(nrm[2], nrm[3], 0, 4, 1, 5);  // x2 x3 y2 y3
-        const V4 t2 = __builtin_shufflevector(nrm[0], nrm[1], 2, 6, 3, 7);  // z0 z1 . .
-        const V4 t3 = __builtin_shufflevector(nrm[2], nrm[3], 2, 6, 3, 7);  // z2 z3 . .
-        const V4 nx = __builtin_shufflevector(t0, t1, 0, 1, 4, 5);
-        const V4 ny = __builtin_shufflevector(t0, t1, 2, 3, 6, 7);
-        const V4 nz = __builtin_shufflevector(t2, t3, 0, 1, 4, 5);
-        const V4 len2 = (nx * nx + ny * ny) + nz * nz;
-        const V4 inv = 1.0f / sqrt4(len2);
-        for (std::size_t g = 0; g < n; ++g) {
-            const std::size_t v = v0 + g;
-            if (len2[g] >= min_normal_length2) {
-                const V4 u = nrm[g] * inv[g];
-                out_normal[v] = {u[0], u[1], u[2]};
-            } else {
-                // Opposed rotations cancelled the blend: the nearest particle's rotation alone.
-                const Affine& a0 = affine[particle[v * K]];
-                const Vec3 n0 = rest_normal[v];
-                const V4 r = (load4(a0.c0) * n0.x + load4(a0.c1) * n0.y) + load4(a0.c2) * n0.z;
-                out_normal[v] = normalize(Vec3{r[0], r[1], r[2]});
-            }
-        }
-    }
+    const LinearBlend b{influence_particle_.data(), influence_weight_.data(), &affine_.data()->c0[0],
+                        rest_positions_.data(),     rest_normals_.data(),     deformed_.positions.data(),
+                        deformed_.normals.data()};
+#ifdef PBDEFORM_SKIN_X86
+    if (g_kernel.load(std::memory_order_relaxed) == skinning::SkinKernel::avx) return blend_linear_avx<K>(b, begin, end);
+#endif
+    blend_linear<K>(b, begin, end);
 }
 
 void Skin::update_vertices_dual_quaternion(std::size_t begin, std::size_t end) {
@@ -384,5 +457,13 @@ void Skin::update_vertices_dual_quaternion(std::size_t begin, std::size_t end) {
         deformed_.normals[v] = unit == Vec3{} ? Vec3{0, 1, 0} : unit;
     }
 }
+
+namespace skinning {
+
+SkinKernel best_skin_kernel() { return g_best; }
+void set_skin_kernel(SkinKernel kernel) { g_kernel.store(std::min(kernel, g_best), std::memory_order_relaxed); }
+SkinKernel skin_kernel() { return g_kernel.load(std::memory_order_relaxed); }
+
+}  // namespace skinning
 
 }  // namespace pbdeform
