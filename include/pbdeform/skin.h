@@ -79,15 +79,23 @@ public:
     std::span<const Vec3> influence_offsets() const { return influence_offset_; }  // v - X_j
 
 private:
-    // Per particle, once per update: the columns of R_j and t_j = x_j - R_j X_j (the affine
-    // map of linear blend skinning, v -> R_j v + t_j), lane 3 zero; 64 bytes, one cache line.
+    // Per particle, once per update, in coordinates about the rest centre C (rest) and the
+    // current position o of particle 0 (current), so that magnitudes are of the body's size
+    // whatever its place in the world: the columns of R_j and t_j = (x_j - o) - R_j (X_j - C)
+    // (u -> R_j u + t_j is the particle's motion for u = v - C), lane 3 zero; 64 bytes.
     struct alignas(16) Affine {
         float c0[4], c1[4], c2[4], t[4];
+    };
+    // The same motion as a unit dual quaternion (q_j, 0.5 (0, t_j) q_j), for dual quaternion
+    // skinning; w, x, y, z each.
+    struct alignas(16) Dual {
+        float q[4], d[4];
     };
 
     void update_particles(std::size_t begin, std::size_t end);
     template <int K>
     void update_vertices_linear(std::size_t begin, std::size_t end);
+    template <int K>
     void update_vertices_dual_quaternion(std::size_t begin, std::size_t end);
 
     SkinSettings settings_;
@@ -102,13 +110,15 @@ private:
     std::vector<uint32_t> influence_particle_;
     std::vector<float> influence_weight_;
     std::vector<Vec3> influence_offset_;
-    std::vector<Vec3> rest_positions_;  // of the mesh
+    Vec3 rest_centre_;                  // C: the rest particles' mean
+    std::vector<Vec3> rest_positions_;  // of the mesh, minus C
     std::vector<Vec3> rest_normals_;
 
     std::vector<Mat3> frames_;     // scratch: A_i
     std::vector<Quat> rotations_;  // per particle, kept between updates as the warm start
-    std::vector<Mat3> rotation_matrices_;
     std::vector<Affine> affine_;  // per particle, from this update
+    std::vector<Dual> dual_;      // per particle, from this update (dual quaternion skinning only)
+    Vec3 origin_;                 // o: the current position of particle 0
     bool cold_ = true;
     std::span<const Vec3> current_;  // the particles of the update in progress
     Mesh deformed_;

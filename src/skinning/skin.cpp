@@ -76,8 +76,8 @@ Mat3 matrix_of(Quat q) {
              {2 * (xz - wy), 2 * (yz + wx), 1 - 2 * (xx + yy)}}};
 }
 
-// Linear blend: the vertex's affine map is M = sum_s w_s [R_s | t_s], then pos = M (v, 1) and
-// the normal M's rotation part times n0, the same as sum_s w_s (R_s (v - X_s) + x_s) and
+// Linear blend: the vertex's affine map is M = sum_s w_s [R_s | t_s], then pos = o + M (v - C, 1)
+// and the normal M's rotation part times n0, the same as sum_s w_s (R_s (v - X_s) + x_s) and
 // sum_s w_s R_s n0. Per vertex: K loads of one 64-byte particle record and 16 lane-wise
 // multiply-adds each, from contiguous particle indices and weights.
 struct LinearBlend {
@@ -88,7 +88,21 @@ struct LinearBlend {
     const Vec3* __restrict rest_normal;
     Vec3* __restrict out_position;
     Vec3* __restrict out_normal;
+    float origin[4];  // o, lane 3 zero
 };
+
+// Squared lengths of four vectors, lane g: ((x x + y y) + z z) + w w of a[g].
+inline V4 squared_lengths(const V4 (&a)[4]) {
+    const V4 t0 = __builtin_shufflevector(a[0], a[1], 0, 4, 1, 5);  // x0 x1 y0 y1
+    const V4 t1 = __builtin_shufflevector(a[2], a[3], 0, 4, 1, 5);  // x2 x3 y2 y3
+    const V4 t2 = __builtin_shufflevector(a[0], a[1], 2, 6, 3, 7);  // z0 z1 w0 w1
+    const V4 t3 = __builtin_shufflevector(a[2], a[3], 2, 6, 3, 7);  // z2 z3 w2 w3
+    const V4 x = __builtin_shufflevector(t0, t1, 0, 1, 4, 5);
+    const V4 y = __builtin_shufflevector(t0, t1, 2, 3, 6, 7);
+    const V4 z = __builtin_shufflevector(t2, t3, 0, 1, 4, 5);
+    const V4 w = __builtin_shufflevector(t2, t3, 2, 3, 6, 7);
+    return ((x * x + y * y) + z * z) + w * w;
+}
 
 // Normals of four vertices from their blended (unnormalised) normals; lanes past n unused.
 // One vector square root and division for all four; every lane rounds as the scalar
@@ -139,7 +153,7 @@ void blend_linear(const LinearBlend& b, std::size_t begin, std::size_t end) {
                 m3 += load4(a + 12) * w[s];
             }
             const Vec3 x0 = b.rest_position[v], n0 = b.rest_normal[v];
-            const V4 pos = ((m0 * x0.x + m1 * x0.y) + m2 * x0.z) + m3;
+            const V4 pos = load4(b.origin) + (((m0 * x0.x + m1 * x0.y) + m2 * x0.z) + m3);
             b.out_position[v] = {pos[0], pos[1], pos[2]};
             nrm[g] = (m0 * n0.x + m1 * n0.y) + m2 * n0.z;
         }
@@ -177,7 +191,7 @@ __attribute__((target("avx"))) void blend_linear_avx(const LinearBlend& b, std::
             const V4 m2 = __builtin_shufflevector(m23, m23, 0, 1, 2, 3);
             const V4 m3 = __builtin_shufflevector(m23, m23, 4, 5, 6, 7);
             const Vec3 x0 = b.rest_position[v], n0 = b.rest_normal[v];
-            const V4 pos = ((m0 * x0.x + m1 * x0.y) + m2 * x0.z) + m3;
+            const V4 pos = load4(b.origin) + (((m0 * x0.x + m1 * x0.y) + m2 * x0.z) + m3);
             b.out_position[v] = {pos[0], pos[1], pos[2]};
             nrm[g] = (m0 * n0.x + m1 * n0.y) + m2 * n0.z;
         }
@@ -300,7 +314,12 @@ Skin::Skin(const Mesh& rest_mesh, std::span<const Vec3> rest_particles,
         }
     });
 
-    rest_positions_ = rest_mesh.positions;
+    double centre[3] = {0, 0, 0};
+    for (const Vec3& p : rest_particles_)
+        for (int c = 0; c < 3; ++c) centre[c] += double(p[c]);
+    rest_centre_ = {float(centre[0] / double(np)), float(centre[1] / double(np)), float(centre[2] / double(np))};
+    rest_positions_.resize(nv);
+    for (std::size_t v = 0; v < nv; ++v) rest_positions_[v] = rest_mesh.positions[v] - rest_centre_;
     rest_normals_ = rest_mesh.normals;
     if (rest_normals_.empty() && nv > 0) {
         Mesh copy = rest_mesh;
@@ -314,8 +333,8 @@ Skin::Skin(const Mesh& rest_mesh, std::span<const Vec3> rest_particles,
 
     frames_.assign(np, Mat3::zero());
     rotations_.assign(np, Quat{});
-    rotation_matrices_.assign(np, Mat3{});
     affine_.assign(np, Affine{{1, 0, 0, 0}, {0, 1, 0, 0}, {0, 0, 1, 0}, {0, 0, 0, 0}});
+    dual_.assign(np, Dual{{1, 0, 0, 0}, {0, 0, 0, 0}});
     deformed_.name = rest_mesh.name;
     deformed_.positions = rest_mesh.positions;
     deformed_.normals = rest_normals_;
@@ -344,6 +363,7 @@ void Skin::update(std::span<const Vec3> particles, TaskExecutor* exec) {
     SerialExecutor serial;
     TaskExecutor& ex = executor_or_serial(exec, serial);
     current_ = particles;
+    origin_ = particles[0];
     // The bodies capture only this, so std::function stores them without allocating.
     ex.parallel_for(rest_particles_.size(), particle_grain,
                     [this](std::size_t begin, std::size_t end) { update_particles(begin, end); });
@@ -367,9 +387,25 @@ void Skin::update(std::span<const Vec3> particles, TaskExecutor* exec) {
 #undef PBDEFORM_SKIN_LINEAR
             default: break;  // k_ is 1..max_supported_influences
         }
-    } else
-        ex.parallel_for(vertex_count(), vertex_grain,
-                        [this](std::size_t begin, std::size_t end) { update_vertices_dual_quaternion(begin, end); });
+    } else {
+        switch (k_) {
+#define PBDEFORM_SKIN_DUAL(K)                                                                                     \
+    case K:                                                                                                       \
+        ex.parallel_for(vertex_count(), skin_grain,                                                               \
+                        [this](std::size_t begin, std::size_t end) { update_vertices_dual_quaternion<K>(begin, end); }); \
+        break;
+            PBDEFORM_SKIN_DUAL(1)
+            PBDEFORM_SKIN_DUAL(2)
+            PBDEFORM_SKIN_DUAL(3)
+            PBDEFORM_SKIN_DUAL(4)
+            PBDEFORM_SKIN_DUAL(5)
+            PBDEFORM_SKIN_DUAL(6)
+            PBDEFORM_SKIN_DUAL(7)
+            PBDEFORM_SKIN_DUAL(8)
+#undef PBDEFORM_SKIN_DUAL
+            default: break;
+        }
+    }
     current_ = {};
 }
 
@@ -402,12 +438,16 @@ void Skin::update_particles(std::size_t begin, std::size_t end) {
                       std::span<Quat>(rotations_).subspan(begin, end - begin), settings_.rotation_iterations);
     for (std::size_t i = begin; i < end; ++i) {
         const Mat3 r = matrix_of(rotations_[i]);
-        rotation_matrices_[i] = r;
-        const Vec3 t = x[i] - r * rest_particles_[i];
+        const Vec3 t = (x[i] - origin_) - r * (rest_particles_[i] - rest_centre_);
         affine_[i] = {{r.m[0][0], r.m[1][0], r.m[2][0], 0},
                       {r.m[0][1], r.m[1][1], r.m[2][1], 0},
                       {r.m[0][2], r.m[1][2], r.m[2][2], 0},
                       {t.x, t.y, t.z, 0}};
+        if (settings_.method == SkinSettings::Method::dual_quaternion) {
+            const Quat q = rotations_[i];
+            const Quat d = Quat{0, 0.5f * t.x, 0.5f * t.y, 0.5f * t.z} * q;
+            dual_[i] = {{q.w, q.x, q.y, q.z}, {d.w, d.x, d.y, d.z}};
+        }
     }
 }
 
@@ -415,46 +455,69 @@ template <int K>
 void Skin::update_vertices_linear(std::size_t begin, std::size_t end) {
     const LinearBlend b{influence_particle_.data(), influence_weight_.data(), &affine_.data()->c0[0],
                         rest_positions_.data(),     rest_normals_.data(),     deformed_.positions.data(),
-                        deformed_.normals.data()};
+                        deformed_.normals.data(),   {origin_.x, origin_.y, origin_.z, 0}};
 #ifdef PBDEFORM_SKIN_X86
     if (g_kernel.load(std::memory_order_relaxed) == skinning::SkinKernel::avx) return blend_linear_avx<K>(b, begin, end);
 #endif
     blend_linear<K>(b, begin, end);
 }
 
+// Dual quaternion blend of the particles' motions u -> R_j u + t_j (u = v - C, as for the
+// linear blend); antipodal quaternions are flipped to the nearest particle's hemisphere.
+// The blend is coordinate invariant, so this is the same skin as blending about any other
+// centre; C and o only keep the translations of the body's size.
+template <int K>
 void Skin::update_vertices_dual_quaternion(std::size_t begin, std::size_t end) {
-    const std::span<const Vec3> x = current_;
-    const std::size_t k = std::size_t(k_);
-    for (std::size_t v = begin; v < end; ++v) {
-        const uint32_t* p = &influence_particle_[v * k];
-        const float* w = &influence_weight_[v * k];
-        // Transforms taken about the nearest particle (rest X0 -> current x0), so every
-        // translation is of the size of the neighbourhood, not of the world coordinates:
-        // u -> R_j u + R_j (X0 - X_j) + (x_j - x0) for u = v - X0.
-        const uint32_t j0 = p[0];
-        const Quat q0 = rotations_[j0];
-        Quat br{0, 0, 0, 0}, bd{0, 0, 0, 0};
-        for (std::size_t s = 0; s < k; ++s) {
-            const uint32_t j = p[s];
-            const Quat q = rotations_[j];
-            const Vec3 t = rotation_matrices_[j] * (rest_particles_[j0] - rest_particles_[j]) + (x[j] - x[j0]);
-            // Dual part 0.5 (0, t) q; antipodal quaternions are flipped to q0's hemisphere.
-            const Quat d = Quat{0, 0.5f * t.x, 0.5f * t.y, 0.5f * t.z} * q;
-            const float sw = (q.w * q0.w + q.x * q0.x + q.y * q0.y + q.z * q0.z) < 0 ? -w[s] : w[s];
-            br = {br.w + sw * q.w, br.x + sw * q.x, br.y + sw * q.y, br.z + sw * q.z};
-            bd = {bd.w + sw * d.w, bd.x + sw * d.x, bd.y + sw * d.y, bd.z + sw * d.z};
+    const uint32_t* __restrict particle = influence_particle_.data();
+    const float* __restrict weight = influence_weight_.data();
+    const Dual* __restrict dual = dual_.data();
+    const Vec3* __restrict rest_position = rest_positions_.data();
+    const Vec3* __restrict rest_normal = rest_normals_.data();
+    Vec3* __restrict out_position = deformed_.positions.data();
+    Vec3* __restrict out_normal = deformed_.normals.data();
+    const Vec3 o = origin_;
+    // Groups of four vertices share the vector square roots and divisions, lane by lane
+    // the scalar operations (as in the linear blend).
+    for (std::size_t v0 = begin; v0 < end; v0 += 4) {
+        const std::size_t n = std::min<std::size_t>(4, end - v0);
+        V4 br[4] = {{1, 0, 0, 0}, {1, 0, 0, 0}, {1, 0, 0, 0}, {1, 0, 0, 0}}, bd[4] = {};
+        for (std::size_t g = 0; g < n; ++g) {
+            const uint32_t* p = particle + (v0 + g) * K;
+            const float* w = weight + (v0 + g) * K;
+            const V4 q0 = load4(dual[p[0]].q);
+            V4 r = q0 * w[0], d = load4(dual[p[0]].d) * w[0];
+            for (int s = 1; s < K; ++s) {
+                const Dual& j = dual[p[s]];
+                const V4 q = load4(j.q);
+                const V4 c = q * q0;
+                const float sw = (((c[0] + c[1]) + c[2]) + c[3]) < 0 ? -w[s] : w[s];
+                r += q * sw;
+                d += load4(j.d) * sw;
+            }
+            br[g] = r;
+            bd[g] = d;
         }
         // |br| >= w_0 > 0: the nearest particle's term is aligned with itself.
-        const float inv = 1.0f / std::sqrt(br.w * br.w + br.x * br.x + br.y * br.y + br.z * br.z);
-        const Quat r{br.w * inv, br.x * inv, br.y * inv, br.z * inv};
-        const Quat d{bd.w * inv, bd.x * inv, bd.y * inv, bd.z * inv};
-        // Translation 2 (d r*).xyz = 2 (r_w d - d_w r + r x d).
-        const Vec3 rv{r.x, r.y, r.z}, dv{d.x, d.y, d.z};
-        const Vec3 t = 2.0f * (r.w * dv - d.w * rv + cross(rv, dv));
-        const Mat3 m = matrix_of(r);
-        deformed_.positions[v] = x[j0] + (m * influence_offset_[v * k] + t);
-        const Vec3 unit = normalize(m * rest_normals_[v]);
-        deformed_.normals[v] = unit == Vec3{} ? Vec3{0, 1, 0} : unit;
+        const V4 inv = 1.0f / sqrt4(squared_lengths(br));
+        V4 nrm[4] = {{1, 0, 0, 0}, {1, 0, 0, 0}, {1, 0, 0, 0}, {1, 0, 0, 0}};
+        for (std::size_t g = 0; g < n; ++g) {
+            const std::size_t v = v0 + g;
+            const V4 rq = br[g] * inv[g], dq = bd[g] * inv[g];
+            const Quat r{rq[0], rq[1], rq[2], rq[3]};
+            // Translation 2 (d r*).xyz = 2 (r_w d - d_w r + r x d).
+            const Vec3 rv{r.x, r.y, r.z}, dv{dq[1], dq[2], dq[3]};
+            const Vec3 t = 2.0f * (r.w * dv - dq[0] * rv + cross(rv, dv));
+            const Mat3 m = matrix_of(r);
+            out_position[v] = o + (m * rest_position[v] + t);
+            const Vec3 mn = m * rest_normal[v];
+            nrm[g] = V4{mn.x, mn.y, mn.z, 0};
+        }
+        const V4 len2 = squared_lengths(nrm);
+        const V4 inv_len = 1.0f / sqrt4(len2);
+        for (std::size_t g = 0; g < n; ++g) {
+            const V4 u = nrm[g] * inv_len[g];
+            out_normal[v0 + g] = len2[g] >= min_normal_length2 ? Vec3{u[0], u[1], u[2]} : Vec3{0, 1, 0};
+        }
     }
 }
 
