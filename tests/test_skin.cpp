@@ -142,6 +142,32 @@ TEST(Skin, RigidMotionIsRigid) {
     }
 }
 
+// Far from the origin (rest mesh and cage authored at x = 300, moved by thousands) a rigid
+// motion still skins rigidly to a few units in the last place of the coordinates: the blend
+// works in coordinates of the body's size, not of the world's.
+TEST(Skin, RigidMotionFarFromOriginIsRigid) {
+    const Vec3 at{300, 0, 0};
+    Mesh box = test_box();
+    for (Vec3& p : box.positions) p += at;
+    Lattice cage = make_lattice(9, -0.5f, 0.5f);
+    for (Vec3& p : cage.positions) p += at;
+    const Quat r = quat_from_axis_angle({1, 2, 3}, 1.1f);
+    const Vec3 t{1000, -500, 2000};
+    std::vector<Vec3> moved;
+    for (Vec3 p : cage.positions) moved.push_back(rigid(p - at, r, t));
+    const float ulp = 2048.0f * 1.2e-7f;  // about one unit in the last place at 2000
+    for (auto method : methods) {
+        Skin skin(box, cage.positions, cage.links, {.method = method, .rotation_iterations = 40});
+        skin.update(moved);
+        float worst = 0;
+        for (std::size_t i = 0; i < box.positions.size(); ++i)
+            worst = std::max(worst, length(skin.positions()[i] - rigid(box.positions[i] - at, r, t)));
+        std::printf("%s far from the origin: max vertex error %.2g (%.1f ulp)\n",
+                    method == SkinSettings::Method::linear ? "LBS" : "DQS", worst, worst / ulp);
+        EXPECT_LT(worst, 8 * ulp);
+    }
+}
+
 TEST(Skin, NormalsAreUnit) {
     const Mesh box = test_box();
     const Lattice cage = make_lattice(9, -0.5f, 0.5f);
