@@ -109,15 +109,7 @@ inline V4 squared_lengths(const V4 (&a)[4]) {
 // operations would, so a vertex's result does not depend on the group (nor the range) it
 // falls in.
 inline void finish_normals(const LinearBlend& b, int k, std::size_t v0, std::size_t n, const V4 (&nrm)[4]) {
-    // Squared lengths, (x x + y y) + z z lane by lane.
-    const V4 t0 = __builtin_shufflevector(nrm[0], nrm[1], 0, 4, 1, 5);  // x0 x1 y0 y1
-    const V4 t1 = __builtin_shufflevector(nrm[2], nrm[3], 0, 4, 1, 5);  // x2 x3 y2 y3
-    const V4 t2 = __builtin_shufflevector(nrm[0], nrm[1], 2, 6, 3, 7);  // z0 z1 . .
-    const V4 t3 = __builtin_shufflevector(nrm[2], nrm[3], 2, 6, 3, 7);  // z2 z3 . .
-    const V4 nx = __builtin_shufflevector(t0, t1, 0, 1, 4, 5);
-    const V4 ny = __builtin_shufflevector(t0, t1, 2, 3, 6, 7);
-    const V4 nz = __builtin_shufflevector(t2, t3, 0, 1, 4, 5);
-    const V4 len2 = (nx * nx + ny * ny) + nz * nz;
+    const V4 len2 = squared_lengths(nrm);  // lane 3 of each is zero: adds nothing
     const V4 inv = 1.0f / sqrt4(len2);
     for (std::size_t g = 0; g < n; ++g) {
         const std::size_t v = v0 + g;
