@@ -104,8 +104,12 @@ private:
     // Link neighbourhoods (CSR): neighbours of i are [neighbour_begin_[i], neighbour_begin_[i+1]).
     std::vector<uint32_t> neighbour_begin_;
     std::vector<uint32_t> neighbour_;
-    std::vector<Vec3> neighbour_direction_;     // (X_j - X_i) / |X_j - X_i|, 0 for coincident
-    std::vector<float> neighbour_inv_length_;  // 1 / |X_j - X_i|, 0 for coincident
+    struct alignas(16) Float4 {
+        float v[4];
+    };
+    // Per neighbour entry: (X_j - X_i) / |X_j - X_i| and, in lane 3, 1 / |X_j - X_i| (all 0
+    // for coincident particles).
+    std::vector<Float4> neighbour_direction_;
 
     std::vector<uint32_t> influence_particle_;
     std::vector<float> influence_weight_;
@@ -121,6 +125,7 @@ private:
     Vec3 origin_;                 // o: the current position of particle 0
     bool cold_ = true;
     std::span<const Vec3> current_;  // the particles of the update in progress
+    std::vector<Float4> current4_;   // the same, one 16-byte vector each (lane 3 zero)
     Mesh deformed_;
 };
 

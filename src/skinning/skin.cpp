@@ -252,13 +252,13 @@ Skin::Skin(const Mesh& rest_mesh, std::span<const Vec3> rest_particles,
             neighbour_[fill[l[1]]++] = l[0];
         }
     neighbour_direction_.resize(neighbour_.size());
-    neighbour_inv_length_.resize(neighbour_.size());
     for (std::size_t i = 0; i < np; ++i)
         for (uint32_t e = neighbour_begin_[i]; e < neighbour_begin_[i + 1]; ++e) {
             const Vec3 d = rest_particles_[neighbour_[e]] - rest_particles_[i];
             const float len = length(d);
-            neighbour_inv_length_[e] = len > 0 ? 1.0f / len : 0.0f;
-            neighbour_direction_[e] = d * neighbour_inv_length_[e];
+            const float inv = len > 0 ? 1.0f / len : 0.0f;
+            const Vec3 n = d * inv;
+            neighbour_direction_[e] = {{n.x, n.y, n.z, inv}};
         }
 
     // Binding.
@@ -327,6 +327,7 @@ Skin::Skin(const Mesh& rest_mesh, std::span<const Vec3> rest_particles,
     rotations_.assign(np, Quat{});
     affine_.assign(np, Affine{{1, 0, 0, 0}, {0, 1, 0, 0}, {0, 0, 1, 0}, {0, 0, 0, 0}});
     dual_.assign(np, Dual{{1, 0, 0, 0}, {0, 0, 0, 0}});
+    current4_.assign(np, Float4{});
     deformed_.name = rest_mesh.name;
     deformed_.positions = rest_mesh.positions;
     deformed_.normals = rest_normals_;
@@ -356,6 +357,7 @@ void Skin::update(std::span<const Vec3> particles, TaskExecutor* exec) {
     TaskExecutor& ex = executor_or_serial(exec, serial);
     current_ = particles;
     origin_ = particles[0];
+    for (std::size_t i = 0; i < particles.size(); ++i) current4_[i] = {{particles[i].x, particles[i].y, particles[i].z, 0}};
     // The bodies capture only this, so std::function stores them without allocating.
     ex.parallel_for(rest_particles_.size(), particle_grain,
                     [this](std::size_t begin, std::size_t end) { update_particles(begin, end); });
@@ -408,15 +410,15 @@ void Skin::update_particles(std::size_t begin, std::size_t end) {
         // scaled vectors keeps the rest A exactly symmetric, so the rest rotation is exactly
         // the identity.
         // Column c of A accumulates d * n_c, lane r: d_r * n_c, as the scalar form would.
-        const V4 xi{x[i].x, x[i].y, x[i].z, 0};
+        const Float4* __restrict x4 = current4_.data();
+        const V4 xi = load4(x4[i].v);
         V4 a0{}, a1{}, a2{};
         for (uint32_t e = neighbour_begin_[i]; e < neighbour_begin_[i + 1]; ++e) {
-            const Vec3 xj = x[neighbour_[e]];
-            const V4 d = (V4{xj.x, xj.y, xj.z, 0} - xi) * neighbour_inv_length_[e];
-            const Vec3 n = neighbour_direction_[e];
-            a0 += d * n.x;
-            a1 += d * n.y;
-            a2 += d * n.z;
+            const V4 n = load4(neighbour_direction_[e].v);
+            const V4 d = (load4(x4[neighbour_[e]].v) - xi) * n[3];
+            a0 += d * n[0];
+            a1 += d * n[1];
+            a2 += d * n[2];
         }
         Mat3& f = frames_[i];
         for (int r = 0; r < 3; ++r) {
