@@ -13,7 +13,9 @@
 #include "alloc_counter.h"
 #include "pbdeform/mesh.h"
 #include "pbdeform/rotation.h"
+#include "pbdeform/executor.h"
 #include "pbdeform/skin.h"
+#include "skinning/skin_kernel.h"
 #include "test_util.h"
 
 // Counts heap allocations so a test can check that Skin::update (and World::step, in
@@ -140,6 +142,32 @@ TEST(Skin, RigidMotionIsRigid) {
     }
 }
 
+// Far from the origin (rest mesh and cage authored at x = 300, moved by thousands) a rigid
+// motion still skins rigidly to a few units in the last place of the coordinates: the blend
+// works in coordinates of the body's size, not of the world's.
+TEST(Skin, RigidMotionFarFromOriginIsRigid) {
+    const Vec3 at{300, 0, 0};
+    Mesh box = test_box();
+    for (Vec3& p : box.positions) p += at;
+    Lattice cage = make_lattice(9, -0.5f, 0.5f);
+    for (Vec3& p : cage.positions) p += at;
+    const Quat r = quat_from_axis_angle({1, 2, 3}, 1.1f);
+    const Vec3 t{1000, -500, 2000};
+    std::vector<Vec3> moved;
+    for (Vec3 p : cage.positions) moved.push_back(rigid(p - at, r, t));
+    const float ulp = 2048.0f * 1.2e-7f;  // about one unit in the last place at 2000
+    for (auto method : methods) {
+        Skin skin(box, cage.positions, cage.links, {.method = method, .rotation_iterations = 40});
+        skin.update(moved);
+        float worst = 0;
+        for (std::size_t i = 0; i < box.positions.size(); ++i)
+            worst = std::max(worst, length(skin.positions()[i] - rigid(box.positions[i] - at, r, t)));
+        std::printf("%s far from the origin: max vertex error %.2g (%.1f ulp)\n",
+                    method == SkinSettings::Method::linear ? "LBS" : "DQS", worst, worst / ulp);
+        EXPECT_LT(worst, 8 * ulp);
+    }
+}
+
 TEST(Skin, NormalsAreUnit) {
     const Mesh box = test_box();
     const Lattice cage = make_lattice(9, -0.5f, 0.5f);
@@ -241,6 +269,52 @@ TEST(Skin, TwoThreadsBitIdentical) {
     }
 }
 
+// The same with the oneTBB executor the benchmarks use, on the benchmark-sized grain: ranges
+// split wherever TBB's workers take them.
+TEST(Skin, TbbTwoThreadsBitIdentical) {
+    const Mesh box = make_rounded_box({0.5f, 0.5f, 0.5f}, 0.1f, 10);  // ~12k vertices: several ranges
+    const Lattice cage = make_lattice(9, -0.5f, 0.5f);
+    const auto tbb2 = make_tbb_executor(2);
+    for (auto method : methods) {
+        Skin serial(box, cage.positions, cage.links, {.method = method});
+        Skin parallel(box, cage.positions, cage.links, {.method = method}, tbb2.get());
+        for (int frame = 0; frame < 4; ++frame) {
+            std::vector<Vec3> x;
+            for (Vec3 p : cage.positions) x.push_back(deform(p, 0.3f * float(frame)));
+            serial.update(x);
+            parallel.update(x, tbb2.get());
+            for (std::size_t v = 0; v < serial.vertex_count(); ++v) {
+                ASSERT_EQ(serial.positions()[v], parallel.positions()[v]) << "vertex " << v;
+                ASSERT_EQ(serial.normals()[v], parallel.normals()[v]) << "vertex " << v;
+            }
+        }
+    }
+}
+
+// The instruction-set paths of the linear blend agree bit for bit (on a CPU without AVX
+// both runs take the portable path).
+TEST(Skin, KernelPathsAgreeBitForBit) {
+    using skinning::SkinKernel;
+    const Mesh box = test_box();
+    const Lattice cage = make_lattice(9, -0.5f, 0.5f);
+    std::printf("best skin kernel: %s\n", skinning::best_skin_kernel() == SkinKernel::avx ? "avx" : "portable");
+    for (int influences : {1, 3, 4, 8}) {
+        std::vector<Vec3> x;
+        for (Vec3 p : cage.positions) x.push_back(deform(p, 0.7f));
+        Skin a(box, cage.positions, cage.links, {.max_influences = influences});
+        Skin b(box, cage.positions, cage.links, {.max_influences = influences});
+        skinning::set_skin_kernel(SkinKernel::portable);
+        a.update(x);
+        skinning::set_skin_kernel(SkinKernel::avx);
+        b.update(x);
+        skinning::set_skin_kernel(skinning::best_skin_kernel());
+        for (std::size_t v = 0; v < a.vertex_count(); ++v) {
+            ASSERT_EQ(a.positions()[v], b.positions()[v]) << influences << " influences, vertex " << v;
+            ASSERT_EQ(a.normals()[v], b.normals()[v]) << influences << " influences, vertex " << v;
+        }
+    }
+}
+
 TEST(Skin, UpdateDoesNotAllocate) {
     const Mesh box = test_box();
     const Lattice cage = make_lattice(9, -0.5f, 0.5f);
@@ -252,6 +326,23 @@ TEST(Skin, UpdateDoesNotAllocate) {
         const long before = g_allocations.load();
         skin.update(x);
         skin.update(x);
+        EXPECT_EQ(g_allocations.load(), before);
+    }
+}
+
+// Nor do the loop bodies handed to an executor (std::function keeps them in place).
+TEST(Skin, UpdateWithTbbExecutorDoesNotAllocate) {
+    const Mesh box = make_rounded_box({0.5f, 0.5f, 0.5f}, 0.1f, 10);
+    const Lattice cage = make_lattice(9, -0.5f, 0.5f);
+    std::vector<Vec3> x;
+    for (Vec3 p : cage.positions) x.push_back(deform(p, 0.5f));
+    const auto tbb2 = make_tbb_executor(2);
+    for (auto method : methods) {
+        Skin skin(box, cage.positions, cage.links, {.method = method});
+        skin.update(cage.positions, tbb2.get());  // warms the arena up
+        const long before = g_allocations.load();
+        skin.update(x, tbb2.get());
+        skin.update(x, tbb2.get());
         EXPECT_EQ(g_allocations.load(), before);
     }
 }

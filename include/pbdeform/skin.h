@@ -79,8 +79,23 @@ public:
     std::span<const Vec3> influence_offsets() const { return influence_offset_; }  // v - X_j
 
 private:
+    // Per particle, once per update, in coordinates about the rest centre C (rest) and the
+    // current position o of particle 0 (current), so that magnitudes are of the body's size
+    // whatever its place in the world: the columns of R_j and t_j = (x_j - o) - R_j (X_j - C)
+    // (u -> R_j u + t_j is the particle's motion for u = v - C), lane 3 zero; 64 bytes.
+    struct alignas(16) Affine {
+        float c0[4], c1[4], c2[4], t[4];
+    };
+    // The same motion as a unit dual quaternion (q_j, 0.5 (0, t_j) q_j), for dual quaternion
+    // skinning; w, x, y, z each.
+    struct alignas(16) Dual {
+        float q[4], d[4];
+    };
+
     void update_particles(std::size_t begin, std::size_t end);
+    template <int K>
     void update_vertices_linear(std::size_t begin, std::size_t end);
+    template <int K>
     void update_vertices_dual_quaternion(std::size_t begin, std::size_t end);
 
     SkinSettings settings_;
@@ -89,19 +104,28 @@ private:
     // Link neighbourhoods (CSR): neighbours of i are [neighbour_begin_[i], neighbour_begin_[i+1]).
     std::vector<uint32_t> neighbour_begin_;
     std::vector<uint32_t> neighbour_;
-    std::vector<Vec3> neighbour_direction_;     // (X_j - X_i) / |X_j - X_i|, 0 for coincident
-    std::vector<float> neighbour_inv_length_;  // 1 / |X_j - X_i|, 0 for coincident
+    struct alignas(16) Float4 {
+        float v[4];
+    };
+    // Per neighbour entry: (X_j - X_i) / |X_j - X_i| and, in lane 3, 1 / |X_j - X_i| (all 0
+    // for coincident particles).
+    std::vector<Float4> neighbour_direction_;
 
     std::vector<uint32_t> influence_particle_;
     std::vector<float> influence_weight_;
     std::vector<Vec3> influence_offset_;
+    Vec3 rest_centre_;                  // C: the rest particles' mean
+    std::vector<Vec3> rest_positions_;  // of the mesh, minus C
     std::vector<Vec3> rest_normals_;
 
     std::vector<Mat3> frames_;     // scratch: A_i
     std::vector<Quat> rotations_;  // per particle, kept between updates as the warm start
-    std::vector<Mat3> rotation_matrices_;
+    std::vector<Affine> affine_;  // per particle, from this update
+    std::vector<Dual> dual_;      // per particle, from this update (dual quaternion skinning only)
+    Vec3 origin_;                 // o: the current position of particle 0
     bool cold_ = true;
     std::span<const Vec3> current_;  // the particles of the update in progress
+    std::vector<Float4> current4_;   // the same, one 16-byte vector each (lane 3 zero)
     Mesh deformed_;
 };
 

@@ -1,13 +1,21 @@
 #include "pbdeform/skin.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
+#include <cstring>
+#include <limits>
 #include <stdexcept>
 #include <string>
 
 #include <nanoflann.hpp>
 
 #include "pbdeform/rotation.h"
+#include "skinning/skin_kernel.h"
+
+#if defined(__x86_64__) && defined(__GNUC__)
+#define PBDEFORM_SKIN_X86 1
+#endif
 
 namespace pbdeform {
 
@@ -16,6 +24,32 @@ namespace {
 constexpr int max_supported_influences = 8;
 constexpr std::size_t particle_grain = 64;
 constexpr std::size_t vertex_grain = 1024;
+// The skinning loops: 2048 vertices are about 10 us of work, so a fork costs little beside them.
+constexpr std::size_t skin_grain = 2048;
+
+// Four floats in one SSE/NEON register (GCC and Clang vector extension); arithmetic is
+// lane-wise IEEE, scalar operands are broadcast. With -ffp-contract=off nothing is fused,
+// so every lane rounds as the scalar expression would.
+typedef float V4 __attribute__((vector_size(16)));
+
+// Below this squared length a blended normal counts as cancelled (1 / its length would
+// overflow).
+constexpr float min_normal_length2 = std::numeric_limits<float>::min();
+
+// Lane-wise correctly rounded square root, as std::sqrt.
+inline V4 sqrt4(V4 a) {
+#if defined(__SSE__)
+    return __builtin_ia32_sqrtps(a);
+#else
+    return V4{std::sqrt(a[0]), std::sqrt(a[1]), std::sqrt(a[2]), std::sqrt(a[3])};
+#endif
+}
+
+inline V4 load4(const float* p) {
+    V4 v;
+    std::memcpy(&v, p, sizeof v);
+    return v;
+}
 
 struct ParticleCloud {
     std::span<const Vec3> points;
@@ -41,6 +75,132 @@ Mat3 matrix_of(Quat q) {
              {2 * (xy + wz), 1 - 2 * (xx + zz), 2 * (yz - wx)},
              {2 * (xz - wy), 2 * (yz + wx), 1 - 2 * (xx + yy)}}};
 }
+
+// Linear blend: the vertex's affine map is M = sum_s w_s [R_s | t_s], then pos = o + M (v - C, 1)
+// and the normal M's rotation part times n0, the same as sum_s w_s (R_s (v - X_s) + x_s) and
+// sum_s w_s R_s n0. Per vertex: K loads of one 64-byte particle record and 16 lane-wise
+// multiply-adds each, from contiguous particle indices and weights.
+struct LinearBlend {
+    const uint32_t* __restrict particle;  // k per vertex
+    const float* __restrict weight;       // k per vertex
+    const float* __restrict affine;       // 16 per particle: columns of R, t (lane 3 zero)
+    const Vec3* __restrict rest_position;
+    const Vec3* __restrict rest_normal;
+    Vec3* __restrict out_position;
+    Vec3* __restrict out_normal;
+    float origin[4];  // o, lane 3 zero
+};
+
+// Squared lengths of four vectors, lane g: ((x x + y y) + z z) + w w of a[g].
+inline V4 squared_lengths(const V4 (&a)[4]) {
+    const V4 t0 = __builtin_shufflevector(a[0], a[1], 0, 4, 1, 5);  // x0 x1 y0 y1
+    const V4 t1 = __builtin_shufflevector(a[2], a[3], 0, 4, 1, 5);  // x2 x3 y2 y3
+    const V4 t2 = __builtin_shufflevector(a[0], a[1], 2, 6, 3, 7);  // z0 z1 w0 w1
+    const V4 t3 = __builtin_shufflevector(a[2], a[3], 2, 6, 3, 7);  // z2 z3 w2 w3
+    const V4 x = __builtin_shufflevector(t0, t1, 0, 1, 4, 5);
+    const V4 y = __builtin_shufflevector(t0, t1, 2, 3, 6, 7);
+    const V4 z = __builtin_shufflevector(t2, t3, 0, 1, 4, 5);
+    const V4 w = __builtin_shufflevector(t2, t3, 2, 3, 6, 7);
+    return ((x * x + y * y) + z * z) + w * w;
+}
+
+// Normals of four vertices from their blended (unnormalised) normals; lanes past n unused.
+// One vector square root and division for all four; every lane rounds as the scalar
+// operations would, so a vertex's result does not depend on the group (nor the range) it
+// falls in.
+inline void finish_normals(const LinearBlend& b, int k, std::size_t v0, std::size_t n, const V4 (&nrm)[4]) {
+    const V4 len2 = squared_lengths(nrm);  // lane 3 of each is zero: adds nothing
+    const V4 inv = 1.0f / sqrt4(len2);
+    for (std::size_t g = 0; g < n; ++g) {
+        const std::size_t v = v0 + g;
+        if (len2[g] >= min_normal_length2) {
+            const V4 u = nrm[g] * inv[g];
+            b.out_normal[v] = {u[0], u[1], u[2]};
+        } else {
+            // Opposed rotations cancelled the blend: the nearest particle's rotation alone.
+            const float* a0 = b.affine + 16 * std::size_t(b.particle[v * std::size_t(k)]);
+            const Vec3 n0 = b.rest_normal[v];
+            const V4 r = (load4(a0) * n0.x + load4(a0 + 4) * n0.y) + load4(a0 + 8) * n0.z;
+            b.out_normal[v] = normalize(Vec3{r[0], r[1], r[2]});
+        }
+    }
+}
+
+template <int K>
+void blend_linear(const LinearBlend& b, std::size_t begin, std::size_t end) {
+    for (std::size_t v0 = begin; v0 < end; v0 += 4) {
+        const std::size_t n = std::min<std::size_t>(4, end - v0);
+        V4 nrm[4] = {{1, 0, 0, 0}, {1, 0, 0, 0}, {1, 0, 0, 0}, {1, 0, 0, 0}};  // lanes past end: unit
+        for (std::size_t g = 0; g < n; ++g) {
+            const std::size_t v = v0 + g;
+            const uint32_t* p = b.particle + v * K;
+            const float* w = b.weight + v * K;
+            const float* a = b.affine + 16 * std::size_t(p[0]);
+            V4 m0 = load4(a) * w[0], m1 = load4(a + 4) * w[0], m2 = load4(a + 8) * w[0], m3 = load4(a + 12) * w[0];
+            for (int s = 1; s < K; ++s) {
+                a = b.affine + 16 * std::size_t(p[s]);
+                m0 += load4(a) * w[s];
+                m1 += load4(a + 4) * w[s];
+                m2 += load4(a + 8) * w[s];
+                m3 += load4(a + 12) * w[s];
+            }
+            const Vec3 x0 = b.rest_position[v], n0 = b.rest_normal[v];
+            const V4 pos = load4(b.origin) + (((m0 * x0.x + m1 * x0.y) + m2 * x0.z) + m3);
+            b.out_position[v] = {pos[0], pos[1], pos[2]};
+            nrm[g] = (m0 * n0.x + m1 * n0.y) + m2 * n0.z;
+        }
+        finish_normals(b, K, v0, n, nrm);
+    }
+}
+
+#ifdef PBDEFORM_SKIN_X86
+// blend_linear with the columns paired in 8-wide AVX registers: (c0 | c1) and (c2 | t),
+// the same operations lane by lane.
+template <int K>
+__attribute__((target("avx"))) void blend_linear_avx(const LinearBlend& b, std::size_t begin, std::size_t end) {
+    typedef float V8 __attribute__((vector_size(32)));
+    for (std::size_t v0 = begin; v0 < end; v0 += 4) {
+        const std::size_t n = std::min<std::size_t>(4, end - v0);
+        V4 nrm[4] = {{1, 0, 0, 0}, {1, 0, 0, 0}, {1, 0, 0, 0}, {1, 0, 0, 0}};
+        for (std::size_t g = 0; g < n; ++g) {
+            const std::size_t v = v0 + g;
+            const uint32_t* p = b.particle + v * K;
+            const float* w = b.weight + v * K;
+            const float* a = b.affine + 16 * std::size_t(p[0]);
+            V8 c01, c2t;
+            std::memcpy(&c01, a, sizeof c01);
+            std::memcpy(&c2t, a + 8, sizeof c2t);
+            V8 m01 = c01 * w[0], m23 = c2t * w[0];
+            for (int s = 1; s < K; ++s) {
+                a = b.affine + 16 * std::size_t(p[s]);
+                std::memcpy(&c01, a, sizeof c01);
+                std::memcpy(&c2t, a + 8, sizeof c2t);
+                m01 += c01 * w[s];
+                m23 += c2t * w[s];
+            }
+            const V4 m0 = __builtin_shufflevector(m01, m01, 0, 1, 2, 3);
+            const V4 m1 = __builtin_shufflevector(m01, m01, 4, 5, 6, 7);
+            const V4 m2 = __builtin_shufflevector(m23, m23, 0, 1, 2, 3);
+            const V4 m3 = __builtin_shufflevector(m23, m23, 4, 5, 6, 7);
+            const Vec3 x0 = b.rest_position[v], n0 = b.rest_normal[v];
+            const V4 pos = load4(b.origin) + (((m0 * x0.x + m1 * x0.y) + m2 * x0.z) + m3);
+            b.out_position[v] = {pos[0], pos[1], pos[2]};
+            nrm[g] = (m0 * n0.x + m1 * n0.y) + m2 * n0.z;
+        }
+        finish_normals(b, K, v0, n, nrm);
+    }
+}
+
+skinning::SkinKernel detect_kernel() {
+    __builtin_cpu_init();
+    return __builtin_cpu_supports("avx") ? skinning::SkinKernel::avx : skinning::SkinKernel::portable;
+}
+#else
+skinning::SkinKernel detect_kernel() { return skinning::SkinKernel::portable; }
+#endif
+
+const skinning::SkinKernel g_best = detect_kernel();
+std::atomic<skinning::SkinKernel> g_kernel{g_best};
 
 TaskExecutor& executor_or_serial(TaskExecutor* exec, SerialExecutor& serial) { return exec ? *exec : serial; }
 
@@ -92,13 +252,13 @@ Skin::Skin(const Mesh& rest_mesh, std::span<const Vec3> rest_particles,
             neighbour_[fill[l[1]]++] = l[0];
         }
     neighbour_direction_.resize(neighbour_.size());
-    neighbour_inv_length_.resize(neighbour_.size());
     for (std::size_t i = 0; i < np; ++i)
         for (uint32_t e = neighbour_begin_[i]; e < neighbour_begin_[i + 1]; ++e) {
             const Vec3 d = rest_particles_[neighbour_[e]] - rest_particles_[i];
             const float len = length(d);
-            neighbour_inv_length_[e] = len > 0 ? 1.0f / len : 0.0f;
-            neighbour_direction_[e] = d * neighbour_inv_length_[e];
+            const float inv = len > 0 ? 1.0f / len : 0.0f;
+            const Vec3 n = d * inv;
+            neighbour_direction_[e] = {{n.x, n.y, n.z, inv}};
         }
 
     // Binding.
@@ -146,6 +306,12 @@ Skin::Skin(const Mesh& rest_mesh, std::span<const Vec3> rest_particles,
         }
     });
 
+    double centre[3] = {0, 0, 0};
+    for (const Vec3& p : rest_particles_)
+        for (int c = 0; c < 3; ++c) centre[c] += double(p[c]);
+    rest_centre_ = {float(centre[0] / double(np)), float(centre[1] / double(np)), float(centre[2] / double(np))};
+    rest_positions_.resize(nv);
+    for (std::size_t v = 0; v < nv; ++v) rest_positions_[v] = rest_mesh.positions[v] - rest_centre_;
     rest_normals_ = rest_mesh.normals;
     if (rest_normals_.empty() && nv > 0) {
         Mesh copy = rest_mesh;
@@ -159,7 +325,9 @@ Skin::Skin(const Mesh& rest_mesh, std::span<const Vec3> rest_particles,
 
     frames_.assign(np, Mat3::zero());
     rotations_.assign(np, Quat{});
-    rotation_matrices_.assign(np, Mat3{});
+    affine_.assign(np, Affine{{1, 0, 0, 0}, {0, 1, 0, 0}, {0, 0, 1, 0}, {0, 0, 0, 0}});
+    dual_.assign(np, Dual{{1, 0, 0, 0}, {0, 0, 0, 0}});
+    current4_.assign(np, Float4{});
     deformed_.name = rest_mesh.name;
     deformed_.positions = rest_mesh.positions;
     deformed_.normals = rest_normals_;
@@ -188,16 +356,50 @@ void Skin::update(std::span<const Vec3> particles, TaskExecutor* exec) {
     SerialExecutor serial;
     TaskExecutor& ex = executor_or_serial(exec, serial);
     current_ = particles;
+    origin_ = particles[0];
+    for (std::size_t i = 0; i < particles.size(); ++i) current4_[i] = {{particles[i].x, particles[i].y, particles[i].z, 0}};
     // The bodies capture only this, so std::function stores them without allocating.
     ex.parallel_for(rest_particles_.size(), particle_grain,
                     [this](std::size_t begin, std::size_t end) { update_particles(begin, end); });
     cold_ = false;
-    if (settings_.method == SkinSettings::Method::linear)
-        ex.parallel_for(vertex_count(), vertex_grain,
-                        [this](std::size_t begin, std::size_t end) { update_vertices_linear(begin, end); });
-    else
-        ex.parallel_for(vertex_count(), vertex_grain,
-                        [this](std::size_t begin, std::size_t end) { update_vertices_dual_quaternion(begin, end); });
+    if (settings_.method == SkinSettings::Method::linear) {
+        // One loop per influence count, so the blend below is unrolled.
+        switch (k_) {
+#define PBDEFORM_SKIN_LINEAR(K)                                                                            \
+    case K:                                                                                                \
+        ex.parallel_for(vertex_count(), skin_grain,                                                        \
+                        [this](std::size_t begin, std::size_t end) { update_vertices_linear<K>(begin, end); }); \
+        break;
+            PBDEFORM_SKIN_LINEAR(1)
+            PBDEFORM_SKIN_LINEAR(2)
+            PBDEFORM_SKIN_LINEAR(3)
+            PBDEFORM_SKIN_LINEAR(4)
+            PBDEFORM_SKIN_LINEAR(5)
+            PBDEFORM_SKIN_LINEAR(6)
+            PBDEFORM_SKIN_LINEAR(7)
+            PBDEFORM_SKIN_LINEAR(8)
+#undef PBDEFORM_SKIN_LINEAR
+            default: break;  // k_ is 1..max_supported_influences
+        }
+    } else {
+        switch (k_) {
+#define PBDEFORM_SKIN_DUAL(K)                                                                                     \
+    case K:                                                                                                       \
+        ex.parallel_for(vertex_count(), skin_grain,                                                               \
+                        [this](std::size_t begin, std::size_t end) { update_vertices_dual_quaternion<K>(begin, end); }); \
+        break;
+            PBDEFORM_SKIN_DUAL(1)
+            PBDEFORM_SKIN_DUAL(2)
+            PBDEFORM_SKIN_DUAL(3)
+            PBDEFORM_SKIN_DUAL(4)
+            PBDEFORM_SKIN_DUAL(5)
+            PBDEFORM_SKIN_DUAL(6)
+            PBDEFORM_SKIN_DUAL(7)
+            PBDEFORM_SKIN_DUAL(8)
+#undef PBDEFORM_SKIN_DUAL
+            default: break;
+        }
+    }
     current_ = {};
 }
 
@@ -207,82 +409,118 @@ void Skin::update_particles(std::size_t begin, std::size_t end) {
         // A = sum_j (x_j - x_i) / |D| (D / |D|)^T with D = X_j - X_i; the product of the two
         // scaled vectors keeps the rest A exactly symmetric, so the rest rotation is exactly
         // the identity.
-        float a[3][3] = {};
-        const Vec3 xi = x[i];
+        // Column c of A accumulates d * n_c, lane r: d_r * n_c, as the scalar form would.
+        const Float4* __restrict x4 = current4_.data();
+        const V4 xi = load4(x4[i].v);
+        V4 a0{}, a1{}, a2{};
         for (uint32_t e = neighbour_begin_[i]; e < neighbour_begin_[i + 1]; ++e) {
-            const Vec3 d = (x[neighbour_[e]] - xi) * neighbour_inv_length_[e];
-            const Vec3 n = neighbour_direction_[e];
-            for (int r = 0; r < 3; ++r) {
-                a[r][0] += d[r] * n.x;
-                a[r][1] += d[r] * n.y;
-                a[r][2] += d[r] * n.z;
-            }
+            const V4 n = load4(neighbour_direction_[e].v);
+            const V4 d = (load4(x4[neighbour_[e]].v) - xi) * n[3];
+            a0 += d * n[0];
+            a1 += d * n[1];
+            a2 += d * n[2];
         }
         Mat3& f = frames_[i];
-        for (int r = 0; r < 3; ++r)
-            for (int c = 0; c < 3; ++c) f.m[r][c] = a[r][c];
+        for (int r = 0; r < 3; ++r) {
+            f.m[r][0] = a0[r];
+            f.m[r][1] = a1[r];
+            f.m[r][2] = a2[r];
+        }
         if (cold_) rotations_[i] = quat_from_matrix(f);
     }
     extract_rotations(std::span<const Mat3>(frames_).subspan(begin, end - begin),
                       std::span<Quat>(rotations_).subspan(begin, end - begin), settings_.rotation_iterations);
-    for (std::size_t i = begin; i < end; ++i) rotation_matrices_[i] = matrix_of(rotations_[i]);
-}
-
-void Skin::update_vertices_linear(std::size_t begin, std::size_t end) {
-    const std::span<const Vec3> x = current_;
-    const std::size_t k = std::size_t(k_);
-    for (std::size_t v = begin; v < end; ++v) {
-        const uint32_t* p = &influence_particle_[v * k];
-        const float* w = &influence_weight_[v * k];
-        const Vec3* o = &influence_offset_[v * k];
-        const Vec3 n0 = rest_normals_[v];
-        Vec3 pos{}, nrm{};
-        for (std::size_t s = 0; s < k; ++s) {
-            const Mat3& r = rotation_matrices_[p[s]];
-            pos += w[s] * (r * o[s] + x[p[s]]);
-            nrm += w[s] * (r * n0);
+    for (std::size_t i = begin; i < end; ++i) {
+        const Mat3 r = matrix_of(rotations_[i]);
+        const Vec3 t = (x[i] - origin_) - r * (rest_particles_[i] - rest_centre_);
+        affine_[i] = {{r.m[0][0], r.m[1][0], r.m[2][0], 0},
+                      {r.m[0][1], r.m[1][1], r.m[2][1], 0},
+                      {r.m[0][2], r.m[1][2], r.m[2][2], 0},
+                      {t.x, t.y, t.z, 0}};
+        if (settings_.method == SkinSettings::Method::dual_quaternion) {
+            const Quat q = rotations_[i];
+            const Quat d = Quat{0, 0.5f * t.x, 0.5f * t.y, 0.5f * t.z} * q;
+            dual_[i] = {{q.w, q.x, q.y, q.z}, {d.w, d.x, d.y, d.z}};
         }
-        deformed_.positions[v] = pos;
-        // Opposed rotations can cancel the blend: then the nearest particle's alone.
-        const Vec3 unit = normalize(nrm);
-        deformed_.normals[v] = unit == Vec3{} ? normalize(rotation_matrices_[p[0]] * n0) : unit;
     }
 }
 
+template <int K>
+void Skin::update_vertices_linear(std::size_t begin, std::size_t end) {
+    const LinearBlend b{influence_particle_.data(), influence_weight_.data(), &affine_.data()->c0[0],
+                        rest_positions_.data(),     rest_normals_.data(),     deformed_.positions.data(),
+                        deformed_.normals.data(),   {origin_.x, origin_.y, origin_.z, 0}};
+#ifdef PBDEFORM_SKIN_X86
+    if (g_kernel.load(std::memory_order_relaxed) == skinning::SkinKernel::avx) return blend_linear_avx<K>(b, begin, end);
+#endif
+    blend_linear<K>(b, begin, end);
+}
+
+// Dual quaternion blend of the particles' motions u -> R_j u + t_j (u = v - C, as for the
+// linear blend); antipodal quaternions are flipped to the nearest particle's hemisphere.
+// The blend is coordinate invariant, so this is the same skin as blending about any other
+// centre; C and o only keep the translations of the body's size.
+template <int K>
 void Skin::update_vertices_dual_quaternion(std::size_t begin, std::size_t end) {
-    const std::span<const Vec3> x = current_;
-    const std::size_t k = std::size_t(k_);
-    for (std::size_t v = begin; v < end; ++v) {
-        const uint32_t* p = &influence_particle_[v * k];
-        const float* w = &influence_weight_[v * k];
-        // Transforms taken about the nearest particle (rest X0 -> current x0), so every
-        // translation is of the size of the neighbourhood, not of the world coordinates:
-        // u -> R_j u + R_j (X0 - X_j) + (x_j - x0) for u = v - X0.
-        const uint32_t j0 = p[0];
-        const Quat q0 = rotations_[j0];
-        Quat br{0, 0, 0, 0}, bd{0, 0, 0, 0};
-        for (std::size_t s = 0; s < k; ++s) {
-            const uint32_t j = p[s];
-            const Quat q = rotations_[j];
-            const Vec3 t = rotation_matrices_[j] * (rest_particles_[j0] - rest_particles_[j]) + (x[j] - x[j0]);
-            // Dual part 0.5 (0, t) q; antipodal quaternions are flipped to q0's hemisphere.
-            const Quat d = Quat{0, 0.5f * t.x, 0.5f * t.y, 0.5f * t.z} * q;
-            const float sw = (q.w * q0.w + q.x * q0.x + q.y * q0.y + q.z * q0.z) < 0 ? -w[s] : w[s];
-            br = {br.w + sw * q.w, br.x + sw * q.x, br.y + sw * q.y, br.z + sw * q.z};
-            bd = {bd.w + sw * d.w, bd.x + sw * d.x, bd.y + sw * d.y, bd.z + sw * d.z};
+    const uint32_t* __restrict particle = influence_particle_.data();
+    const float* __restrict weight = influence_weight_.data();
+    const Dual* __restrict dual = dual_.data();
+    const Vec3* __restrict rest_position = rest_positions_.data();
+    const Vec3* __restrict rest_normal = rest_normals_.data();
+    Vec3* __restrict out_position = deformed_.positions.data();
+    Vec3* __restrict out_normal = deformed_.normals.data();
+    const Vec3 o = origin_;
+    // Groups of four vertices share the vector square roots and divisions, lane by lane
+    // the scalar operations (as in the linear blend).
+    for (std::size_t v0 = begin; v0 < end; v0 += 4) {
+        const std::size_t n = std::min<std::size_t>(4, end - v0);
+        V4 br[4] = {{1, 0, 0, 0}, {1, 0, 0, 0}, {1, 0, 0, 0}, {1, 0, 0, 0}}, bd[4] = {};
+        for (std::size_t g = 0; g < n; ++g) {
+            const uint32_t* p = particle + (v0 + g) * K;
+            const float* w = weight + (v0 + g) * K;
+            const V4 q0 = load4(dual[p[0]].q);
+            V4 r = q0 * w[0], d = load4(dual[p[0]].d) * w[0];
+            for (int s = 1; s < K; ++s) {
+                const Dual& j = dual[p[s]];
+                const V4 q = load4(j.q);
+                const V4 c = q * q0;
+                const float sw = (((c[0] + c[1]) + c[2]) + c[3]) < 0 ? -w[s] : w[s];
+                r += q * sw;
+                d += load4(j.d) * sw;
+            }
+            br[g] = r;
+            bd[g] = d;
         }
         // |br| >= w_0 > 0: the nearest particle's term is aligned with itself.
-        const float inv = 1.0f / std::sqrt(br.w * br.w + br.x * br.x + br.y * br.y + br.z * br.z);
-        const Quat r{br.w * inv, br.x * inv, br.y * inv, br.z * inv};
-        const Quat d{bd.w * inv, bd.x * inv, bd.y * inv, bd.z * inv};
-        // Translation 2 (d r*).xyz = 2 (r_w d - d_w r + r x d).
-        const Vec3 rv{r.x, r.y, r.z}, dv{d.x, d.y, d.z};
-        const Vec3 t = 2.0f * (r.w * dv - d.w * rv + cross(rv, dv));
-        const Mat3 m = matrix_of(r);
-        deformed_.positions[v] = x[j0] + (m * influence_offset_[v * k] + t);
-        const Vec3 unit = normalize(m * rest_normals_[v]);
-        deformed_.normals[v] = unit == Vec3{} ? Vec3{0, 1, 0} : unit;
+        const V4 inv = 1.0f / sqrt4(squared_lengths(br));
+        V4 nrm[4] = {{1, 0, 0, 0}, {1, 0, 0, 0}, {1, 0, 0, 0}, {1, 0, 0, 0}};
+        for (std::size_t g = 0; g < n; ++g) {
+            const std::size_t v = v0 + g;
+            const V4 rq = br[g] * inv[g], dq = bd[g] * inv[g];
+            const Quat r{rq[0], rq[1], rq[2], rq[3]};
+            // Translation 2 (d r*).xyz = 2 (r_w d - d_w r + r x d).
+            const Vec3 rv{r.x, r.y, r.z}, dv{dq[1], dq[2], dq[3]};
+            const Vec3 t = 2.0f * (r.w * dv - dq[0] * rv + cross(rv, dv));
+            const Mat3 m = matrix_of(r);
+            out_position[v] = o + (m * rest_position[v] + t);
+            const Vec3 mn = m * rest_normal[v];
+            nrm[g] = V4{mn.x, mn.y, mn.z, 0};
+        }
+        const V4 len2 = squared_lengths(nrm);
+        const V4 inv_len = 1.0f / sqrt4(len2);
+        for (std::size_t g = 0; g < n; ++g) {
+            const V4 u = nrm[g] * inv_len[g];
+            out_normal[v0 + g] = len2[g] >= min_normal_length2 ? Vec3{u[0], u[1], u[2]} : Vec3{0, 1, 0};
+        }
     }
 }
+
+namespace skinning {
+
+SkinKernel best_skin_kernel() { return g_best; }
+void set_skin_kernel(SkinKernel kernel) { g_kernel.store(std::min(kernel, g_best), std::memory_order_relaxed); }
+SkinKernel skin_kernel() { return g_kernel.load(std::memory_order_relaxed); }
+
+}  // namespace skinning
 
 }  // namespace pbdeform
