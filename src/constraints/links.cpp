@@ -26,8 +26,7 @@ void project_scalar(P4* __restrict x, const std::uint32_t* __restrict ia, const 
     for (std::size_t k = begin; k < end; ++k) {
         P4& p = x[ia[k]];
         P4& q = x[ib[k]];
-        const double ex = p.x - q.x, ey = p.y - q.y, ez = p.z - q.z;
-        const float dx = float(ex), dy = float(ey), dz = float(ez);
+        const float dx = float(p.x - q.x), dy = float(p.y - q.y), dz = float(p.z - q.z);
         const float len = std::sqrt(dx * dx + dy * dy + dz * dz);
         // A zero-length pair has no direction: a zero step through a select, not a branch.
         const float inv_len = len > 1e-12f ? 1.0f / len : 0.0f;
@@ -37,10 +36,8 @@ void project_scalar(P4* __restrict x, const std::uint32_t* __restrict ia, const 
         if constexpr (kLambda) lambda[k] += dl;
         const float s = dl * inv_len;
         const float sp = s * p.w, sq = s * q.w;
-        // The step along the double difference: two conversions, not six, in the vector paths.
-        const double dsp = sp, dsq = sq;
-        p.x += dsp * ex, p.y += dsp * ey, p.z += dsp * ez;
-        q.x -= dsq * ex, q.y -= dsq * ey, q.z -= dsq * ez;
+        p.x += sp * dx, p.y += sp * dy, p.z += sp * dz;
+        q.x -= sq * dx, q.y -= sq * dy, q.z -= sq * dz;
     }
 }
 
@@ -146,8 +143,9 @@ __attribute__((target("avx512f,avx512vl,avx512dq"))) void project_avx512(
         // The inverse mass is the low half of each record's fourth double.
         const __m256 pw = _mm256_castsi256_ps(_mm512_cvtepi64_epi32(_mm512_castpd_si512(p.w)));
         const __m256 qw = _mm256_castsi256_ps(_mm512_cvtepi64_epi32(_mm512_castpd_si512(q.w)));
-        const __m512d ex = _mm512_sub_pd(p.x, q.x), ey = _mm512_sub_pd(p.y, q.y), ez = _mm512_sub_pd(p.z, q.z);
-        const __m256 dx = _mm512_cvtpd_ps(ex), dy = _mm512_cvtpd_ps(ey), dz = _mm512_cvtpd_ps(ez);
+        const __m256 dx = _mm512_cvtpd_ps(_mm512_sub_pd(p.x, q.x));
+        const __m256 dy = _mm512_cvtpd_ps(_mm512_sub_pd(p.y, q.y));
+        const __m256 dz = _mm512_cvtpd_ps(_mm512_sub_pd(p.z, q.z));
         const __m256 len = _mm256_sqrt_ps(
             _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(dx, dx), _mm256_mul_ps(dy, dy)), _mm256_mul_ps(dz, dz)));
         const __m256 inv_len = _mm256_and_ps(_mm256_cmp_ps(len, tiny, _CMP_GT_OQ), _mm256_div_ps(one, len));
@@ -160,13 +158,12 @@ __attribute__((target("avx512f,avx512vl,avx512dq"))) void project_avx512(
         if constexpr (kLambda) _mm256_storeu_ps(lambda + k, _mm256_add_ps(_mm256_loadu_ps(lambda + k), dl));
         const __m256 s = _mm256_mul_ps(dl, inv_len);
         const __m256 sp = _mm256_mul_ps(s, pw), sq = _mm256_mul_ps(s, qw);
-        const __m512d dsp = _mm512_cvtps_pd(sp), dsq = _mm512_cvtps_pd(sq);
-        p.x = _mm512_add_pd(p.x, _mm512_mul_pd(dsp, ex));
-        p.y = _mm512_add_pd(p.y, _mm512_mul_pd(dsp, ey));
-        p.z = _mm512_add_pd(p.z, _mm512_mul_pd(dsp, ez));
-        q.x = _mm512_sub_pd(q.x, _mm512_mul_pd(dsq, ex));
-        q.y = _mm512_sub_pd(q.y, _mm512_mul_pd(dsq, ey));
-        q.z = _mm512_sub_pd(q.z, _mm512_mul_pd(dsq, ez));
+        p.x = _mm512_add_pd(p.x, _mm512_cvtps_pd(_mm256_mul_ps(sp, dx)));
+        p.y = _mm512_add_pd(p.y, _mm512_cvtps_pd(_mm256_mul_ps(sp, dy)));
+        p.z = _mm512_add_pd(p.z, _mm512_cvtps_pd(_mm256_mul_ps(sp, dz)));
+        q.x = _mm512_sub_pd(q.x, _mm512_cvtps_pd(_mm256_mul_ps(sq, dx)));
+        q.y = _mm512_sub_pd(q.y, _mm512_cvtps_pd(_mm256_mul_ps(sq, dy)));
+        q.z = _mm512_sub_pd(q.z, _mm512_cvtps_pd(_mm256_mul_ps(sq, dz)));
         if (run) {
             store8_run(x + ia[k], p), store8_run(x + ib[k], q);
         } else {
@@ -218,8 +215,9 @@ __attribute__((target("avx2"))) void project_avx2(P4* __restrict x, const std::u
         Rows4 p, q;
         load4(x, ia + k, p), load4(x, ib + k, q);
         const __m128 pw = inverse_mass4(p.w), qw = inverse_mass4(q.w);
-        const __m256d ex = _mm256_sub_pd(p.x, q.x), ey = _mm256_sub_pd(p.y, q.y), ez = _mm256_sub_pd(p.z, q.z);
-        const __m128 dx = _mm256_cvtpd_ps(ex), dy = _mm256_cvtpd_ps(ey), dz = _mm256_cvtpd_ps(ez);
+        const __m128 dx = _mm256_cvtpd_ps(_mm256_sub_pd(p.x, q.x));
+        const __m128 dy = _mm256_cvtpd_ps(_mm256_sub_pd(p.y, q.y));
+        const __m128 dz = _mm256_cvtpd_ps(_mm256_sub_pd(p.z, q.z));
         const __m128 len = _mm_sqrt_ps(_mm_add_ps(_mm_add_ps(_mm_mul_ps(dx, dx), _mm_mul_ps(dy, dy)), _mm_mul_ps(dz, dz)));
         const __m128 inv_len = _mm_and_ps(_mm_cmpgt_ps(len, tiny), _mm_div_ps(one, len));
         __m128 dl = _mm_xor_ps(_mm_sub_ps(len, _mm_loadu_ps(rest + k)), sign);
@@ -231,13 +229,12 @@ __attribute__((target("avx2"))) void project_avx2(P4* __restrict x, const std::u
         if constexpr (kLambda) _mm_storeu_ps(lambda + k, _mm_add_ps(_mm_loadu_ps(lambda + k), dl));
         const __m128 s = _mm_mul_ps(dl, inv_len);
         const __m128 sp = _mm_mul_ps(s, pw), sq = _mm_mul_ps(s, qw);
-        const __m256d dsp = _mm256_cvtps_pd(sp), dsq = _mm256_cvtps_pd(sq);
-        p.x = _mm256_add_pd(p.x, _mm256_mul_pd(dsp, ex));
-        p.y = _mm256_add_pd(p.y, _mm256_mul_pd(dsp, ey));
-        p.z = _mm256_add_pd(p.z, _mm256_mul_pd(dsp, ez));
-        q.x = _mm256_sub_pd(q.x, _mm256_mul_pd(dsq, ex));
-        q.y = _mm256_sub_pd(q.y, _mm256_mul_pd(dsq, ey));
-        q.z = _mm256_sub_pd(q.z, _mm256_mul_pd(dsq, ez));
+        p.x = _mm256_add_pd(p.x, _mm256_cvtps_pd(_mm_mul_ps(sp, dx)));
+        p.y = _mm256_add_pd(p.y, _mm256_cvtps_pd(_mm_mul_ps(sp, dy)));
+        p.z = _mm256_add_pd(p.z, _mm256_cvtps_pd(_mm_mul_ps(sp, dz)));
+        q.x = _mm256_sub_pd(q.x, _mm256_cvtps_pd(_mm_mul_ps(sq, dx)));
+        q.y = _mm256_sub_pd(q.y, _mm256_cvtps_pd(_mm_mul_ps(sq, dy)));
+        q.z = _mm256_sub_pd(q.z, _mm256_cvtps_pd(_mm_mul_ps(sq, dz)));
         store4(x, ia + k, p);
         store4(x, ib + k, q);
     }
