@@ -35,19 +35,37 @@ struct Stage {
 inline std::size_t piece_begin(std::size_t n, std::size_t j, std::size_t pieces) { return n * j / pieces; }
 
 // Runs stages [0, count) with run(stage, ticket, tickets); fills each stage's end_ms (ms
-// since `t0`). `run` is called concurrently from the executor's workers. spin_budget: the
-// waits' adaptive spin, kept by the caller from one call to the next.
+// since `t0`). `run` is called concurrently from the executor's workers.
 // Bounds of the adaptive spin before a waiting worker sleeps (pause instructions: about
-// 0.05-0.1 us each on the CPUs measured).
+// 0.02 us each on the CPU measured, so 4096 is about 90 us).
 constexpr std::uint32_t kMinSpin = 16, kMaxSpin = 4096;
+// A sleep longer than this means the awaited worker was not running (no stage of a step
+// lasts that long on a core of its own at the sizes where stages are cut into pieces).
+constexpr std::chrono::microseconds kLongSleep{500};
+
+// How waits went, kept by the caller from one run to the next.
+struct WaitState {
+    std::atomic<std::uint32_t> spin_budget{kMaxSpin};
+    std::atomic<std::uint32_t> long_sleeps{0};  // in the current run
+    // Runs left that go serial: after a run whose workers kept waiting on ones that were off
+    // their cores (another process holds them), parallel stages cost more than they save
+    // (measured: 17-21 ms a frame on cube-24 against 6.7 serial with one core taken).
+    int serial_runs = 0;
+};
+constexpr std::uint32_t kLongSleepsForSerial = 3;
+constexpr int kSerialRuns = 60;
 
 template <class Run>
 void run_stages(TaskExecutor& exec, Stage* stages, std::size_t count, Run& run,
-                std::chrono::steady_clock::time_point t0, std::atomic<std::uint32_t>& spin_budget) {
+                std::chrono::steady_clock::time_point t0, WaitState& waits) {
+    std::atomic<std::uint32_t>& spin_budget = waits.spin_budget;
     const auto now_ms = [t0] {
         return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     };
-    const bool parallel = exec.workers() > 1;
+    // Results do not depend on the number of workers, so going serial is always allowed.
+    const bool parallel = exec.workers() > 1 && waits.serial_runs == 0;
+    if (waits.serial_runs > 0) --waits.serial_runs;
+    waits.long_sleeps.store(0, std::memory_order_relaxed);
     std::size_t s = 0;
     while (s < count) {
         // Stages that fork themselves run here.
@@ -91,13 +109,16 @@ void run_stages(TaskExecutor& exec, Stage* stages, std::size_t count, Run& run,
             Run& run;
             decltype(now_ms)& clock;
             std::atomic<std::uint32_t>& spin_budget;
+            std::atomic<std::uint32_t>& long_sleeps;
 
             // Until `need` tickets are done. Spin first (a hand-over between two busy cores
             // takes well under a microsecond), then sleep on the counter: on a machine that
             // gives this process fewer cores than workers, a spinning worker holds the core
             // the one it waits for needs (measured: 39 ms a frame instead of 8). The spin
-            // budget adapts: halved after every wait that had to sleep, grown back slowly
-            // after waits that ended while spinning.
+            // budget adapts: halved after a sleep that lasted long (the other worker was off
+            // its core: spinning is waste there), doubled after a short one (a little more
+            // spinning would have done: sleeping at every hand-over of a quiet machine cost
+            // 5 us a stage, measured on cube-24), grown after waits that ended late in it.
             void wait_for(std::uint32_t need) {
                 if (done.n.load(std::memory_order_acquire) >= need) return;
                 const std::uint32_t budget = spin_budget.load(std::memory_order_relaxed);
@@ -110,10 +131,14 @@ void run_stages(TaskExecutor& exec, Stage* stages, std::size_t count, Run& run,
                         return;
                     }
                 }
-                spin_budget.store(std::max(budget / 2, kMinSpin), std::memory_order_relaxed);
+                const auto t0 = std::chrono::steady_clock::now();
                 sleepers.n.fetch_add(1, std::memory_order_seq_cst);
                 for (std::uint32_t seen; (seen = done.n.load(std::memory_order_seq_cst)) < need;) done.n.wait(seen, std::memory_order_seq_cst);
                 sleepers.n.fetch_sub(1, std::memory_order_relaxed);
+                const bool long_sleep = std::chrono::steady_clock::now() - t0 > kLongSleep;
+                if (long_sleep) long_sleeps.fetch_add(1, std::memory_order_relaxed);
+                spin_budget.store(long_sleep ? std::max(budget / 2, kMinSpin) : std::min(2 * budget, kMaxSpin),
+                                  std::memory_order_relaxed);
             }
 
             void work() {
@@ -133,11 +158,12 @@ void run_stages(TaskExecutor& exec, Stage* stages, std::size_t count, Run& run,
                     if (sleepers.n.load(std::memory_order_seq_cst) > 0) done.n.notify_all();
                 }
             }
-        } region{{}, {}, {}, stages, s, std::uint32_t(tickets), run, now_ms, spin_budget};
+        } region{{}, {}, {}, stages, s, std::uint32_t(tickets), run, now_ms, spin_budget, waits.long_sleeps};
         // One reference captured: the executor's std::function holds it without allocating.
         exec.parallel_for(std::size_t(exec.workers()), 1, [&region](std::size_t, std::size_t) { region.work(); });
         s = e;
     }
+    if (waits.long_sleeps.load(std::memory_order_relaxed) >= kLongSleepsForSerial) waits.serial_runs = kSerialRuns;
 }
 
 }  // namespace pbdeform::core

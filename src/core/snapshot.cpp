@@ -340,6 +340,7 @@ void World::restore_snapshot(std::span<const std::byte> snapshot) {
     // Events name bodies by this world's ids.
     for (LinkEvent& e : s.events) e.body.generation = s.bodies[e.body.index].generation;
     s.rebuild_slot_local();  // derived from the slots
+    s.find_colour_tails();
     s.reserve_events();
     s.body_damping_factor = std::move(d.body_damping_factor);
     s.fixed = std::move(d.fixed), s.rigids = std::move(d.rigids);

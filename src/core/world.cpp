@@ -143,6 +143,22 @@ void World::State::rebuild_links() {
     colour_order.resize(colours);
     colour_order_seeded = UINT64_MAX;
     if (links_prepared_h > 0) prepare_links(links_prepared_h);
+    find_colour_tails();
+}
+
+void World::State::find_colour_tails() {
+    colour_tail.resize(colour_order.size());
+    for (std::size_t c = 0; c < colour_tail.size(); ++c) {
+        std::size_t k = colour_begin[c];
+        const std::size_t e = colour_begin[c + 1];
+        const auto run = [&](std::size_t i) {
+            for (std::size_t j = 1; j < 8; ++j)
+                if (links.a[i + j] != links.a[i] + j || links.b[i + j] != links.b[i] + j) return false;
+            return true;
+        };
+        while (k + 8 <= e && run(k)) k += 8;
+        colour_tail[c] = std::uint32_t(k);
+    }
 }
 
 void World::State::remove_links(double when) {
@@ -180,6 +196,7 @@ void World::State::remove_links(double when) {
     links.resize(keep);  // shrinking: no allocation
     creep_rate.resize(keep);
     slot_local.resize(keep);
+    find_colour_tails();
 }
 
 void World::State::rebuild_slot_local() {
@@ -369,10 +386,17 @@ void World::State::run_stage(const core::Stage& stage, std::size_t piece, std::s
         const std::size_t colours = colour_order.size(), i = stage.arg & ~kReverse;
         if (i >= colours) break;  // a colour emptied by breaking links
         const std::uint32_t c = colour_order[(stage.arg & kReverse) ? colours - 1 - i : i];
-        const std::size_t b = colour_begin[c], len = colour_begin[c + 1] - b;
-        // Cuts on multiples of 8 keep the vector blocks whole (results do not depend on it).
-        const auto cut = [&](std::size_t j) { return j == pieces ? len : (len * j / pieces) & ~std::size_t(7); };
-        constraints::project_links(x.data(), links, inv_h2, b + cut(piece), b + cut(piece + 1), with_lambda);
+        // The colour's whole row blocks, then the rest (rebuild_links), each in a-order: a
+        // piece takes its share of both, so each worker keeps to its own particles from one
+        // colour to the next instead of pulling the other's cache lines over. Cuts on
+        // multiples of 8 keep the vector blocks whole. Results do not depend on the cuts.
+        const auto part = [&](std::size_t b, std::size_t e) {
+            const std::size_t len = e - b;
+            const auto cut = [&](std::size_t j) { return j == pieces ? len : (len * j / pieces) & ~std::size_t(7); };
+            constraints::project_links(x.data(), links, inv_h2, b + cut(piece), b + cut(piece + 1), with_lambda);
+        };
+        part(colour_begin[c], colour_tail[c]);
+        part(colour_tail[c], colour_begin[c + 1]);
         break;
     }
     case kMaterials:
@@ -639,7 +663,7 @@ void World::step(float dt) {
     if (s.links_prepared_h != h) s.prepare_links(h);
     s.build_schedule(s.exec->workers());
     const auto t0 = std::chrono::steady_clock::now();
-    core::run_stages(*s.exec, s.schedule.data(), s.schedule.size(), s, t0, s.spin_budget);
+    core::run_stages(*s.exec, s.schedule.data(), s.schedule.size(), s, t0, s.waits);
     double before = 0;
     for (const core::Stage& st : s.schedule) {
         const double ms = st.end_ms - before;

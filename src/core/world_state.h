@@ -131,6 +131,10 @@ struct World::State {
     // Slot -> body-local index of the link it holds (the inverse of BodyRec::link_slot).
     std::vector<std::uint32_t> slot_local;
     void rebuild_slot_local();
+    // Per colour: where its whole row blocks end (the kernel's contiguous path; a hint for
+    // cutting a colour between workers, derived from the layout).
+    std::vector<std::uint32_t> colour_tail;
+    void find_colour_tails();
     // Takes the slots in broken_scratch out of the layout, in place; records their events.
     void remove_links(double when);
     void reserve_events();
@@ -142,7 +146,7 @@ struct World::State {
     std::vector<core::Stage> schedule;
     float step_h = 0;                   // this step's substep
     std::uint16_t contact_pieces = 1;   // pieces of the parallel contact pass
-    std::atomic<std::uint32_t> spin_budget{core::kMaxSpin};  // see core::run_stages
+    core::WaitState waits;  // see core::run_stages
     std::uint16_t rigid_scan_pieces = 1;  // pieces of the rigid candidate scans (1: in the solve)
     void build_schedule(int workers);
     // Particles [begin, end): x_prev = x, then the prediction of a substep of step_h.
