@@ -43,17 +43,19 @@ constexpr std::uint32_t kMinSpin = 16, kMaxSpin = 4096;
 // lasts that long on a core of its own at the sizes where stages are cut into pieces).
 constexpr std::chrono::microseconds kLongSleep{500};
 
-// How waits went, kept by the caller from one run to the next.
+// How runs went, kept by the caller from one run to the next.
 struct WaitState {
     std::atomic<std::uint32_t> spin_budget{kMaxSpin};
-    std::atomic<std::uint32_t> long_sleeps{0};  // in the current run
-    // Runs left that go serial: after a run whose workers kept waiting on ones that were off
-    // their cores (another process holds them), parallel stages cost more than they save
-    // (measured: 17-21 ms a frame on cube-24 against 6.7 serial with one core taken).
-    int serial_runs = 0;
+    // Wall time of recent runs on all workers and on one (exponential averages, ms; < 0:
+    // none yet). The faster goes on; every kProbeEvery-th run takes the other, to keep its
+    // figure fresh. On a machine where another process holds a core, workers wait on ones
+    // that are off their cores at every hand-over and parallel runs cost 3x serial ones
+    // (measured on cube-24: 17-21 ms a frame against 6.7 serial); results are the same
+    // either way, so choosing by speed is free.
+    double parallel_ms = -1, serial_ms = -1;
+    std::uint64_t runs = 0;
 };
-constexpr std::uint32_t kLongSleepsForSerial = 3;
-constexpr int kSerialRuns = 60;
+constexpr std::uint64_t kProbeEvery = 25;
 
 template <class Run>
 void run_stages(TaskExecutor& exec, Stage* stages, std::size_t count, Run& run,
@@ -63,9 +65,20 @@ void run_stages(TaskExecutor& exec, Stage* stages, std::size_t count, Run& run,
         return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     };
     // Results do not depend on the number of workers, so going serial is always allowed.
-    const bool parallel = exec.workers() > 1 && waits.serial_runs == 0;
-    if (waits.serial_runs > 0) --waits.serial_runs;
-    waits.long_sleeps.store(0, std::memory_order_relaxed);
+    bool parallel = exec.workers() > 1;
+    bool record = parallel;
+    if (parallel) {
+        const std::uint64_t run_index = waits.runs++;
+        if (run_index == 0) {
+            record = false;  // the first wakes the workers up: not a fair figure
+        } else if (waits.parallel_ms < 0) {
+            parallel = true;
+        } else if (waits.serial_ms < 0) {
+            parallel = false;
+        } else {
+            parallel = (waits.parallel_ms <= waits.serial_ms) != (run_index % kProbeEvery == 0);
+        }
+    }
     std::size_t s = 0;
     while (s < count) {
         // Stages that fork themselves run here.
@@ -109,7 +122,6 @@ void run_stages(TaskExecutor& exec, Stage* stages, std::size_t count, Run& run,
             Run& run;
             decltype(now_ms)& clock;
             std::atomic<std::uint32_t>& spin_budget;
-            std::atomic<std::uint32_t>& long_sleeps;
 
             // Until `need` tickets are done. Spin first (a hand-over between two busy cores
             // takes well under a microsecond), then sleep on the counter: on a machine that
@@ -136,7 +148,6 @@ void run_stages(TaskExecutor& exec, Stage* stages, std::size_t count, Run& run,
                 for (std::uint32_t seen; (seen = done.n.load(std::memory_order_seq_cst)) < need;) done.n.wait(seen, std::memory_order_seq_cst);
                 sleepers.n.fetch_sub(1, std::memory_order_relaxed);
                 const bool long_sleep = std::chrono::steady_clock::now() - t0 > kLongSleep;
-                if (long_sleep) long_sleeps.fetch_add(1, std::memory_order_relaxed);
                 spin_budget.store(long_sleep ? std::max(budget / 2, kMinSpin) : std::min(2 * budget, kMaxSpin),
                                   std::memory_order_relaxed);
             }
@@ -158,12 +169,16 @@ void run_stages(TaskExecutor& exec, Stage* stages, std::size_t count, Run& run,
                     if (sleepers.n.load(std::memory_order_seq_cst) > 0) done.n.notify_all();
                 }
             }
-        } region{{}, {}, {}, stages, s, std::uint32_t(tickets), run, now_ms, spin_budget, waits.long_sleeps};
+        } region{{}, {}, {}, stages, s, std::uint32_t(tickets), run, now_ms, spin_budget};
         // One reference captured: the executor's std::function holds it without allocating.
         exec.parallel_for(std::size_t(exec.workers()), 1, [&region](std::size_t, std::size_t) { region.work(); });
         s = e;
     }
-    if (waits.long_sleeps.load(std::memory_order_relaxed) >= kLongSleepsForSerial) waits.serial_runs = kSerialRuns;
+    if (record) {
+        double& avg = parallel ? waits.parallel_ms : waits.serial_ms;
+        const double ms = now_ms();
+        avg = avg < 0 ? ms : 0.5 * (avg + ms);
+    }
 }
 
 }  // namespace pbdeform::core
