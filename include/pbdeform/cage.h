@@ -10,8 +10,10 @@ namespace pbdeform::cage {
 
 // Particles on the grid points from min to max (count per axis round((max-min)/spacing)+1),
 // x fastest: index = ix + nx * (iy + ny * iz). neighbourhood 6, 18 or 26 links each grid
-// neighbour pair once (axes, + face diagonals, + body diagonals), grouped in
-// offset x parity colour classes, each sorted by particle index. 0: no links.
+// neighbour pair once (axes, + face diagonals, + body diagonals), grouped in colour classes
+// (offset x the start point's parity along one axis the offset crosses: 2 per offset, 26
+// for the 26-neighbourhood), each sorted by particle index, so a class runs along the
+// grid's rows. 0: no links.
 // Throws std::invalid_argument on a bad spacing, box or neighbourhood.
 Cage lattice(Vec3 min, Vec3 max, float spacing, int neighbourhood = 26);
 
