@@ -54,6 +54,18 @@ struct Rows8 {
     __m512d x, y, z, w;  // w: the raw (w, pad) bits of each record
 };
 
+// The transpose's second half, shared by both loads: a0..a3 hold two records each; the
+// unpacks pair x with x (z with z) and y with y (w with w), and `lo` / `hi` pick the lanes
+// back into link order (they depend on which records each a holds).
+__attribute__((target("avx512f,avx512vl,avx512dq"))) inline void rows_from_pairs(__m512d a0, __m512d a1, __m512d a2,
+                                                                                __m512d a3, __m512i lo, __m512i hi,
+                                                                                Rows8& r) {
+    const __m512d t0 = _mm512_unpacklo_pd(a0, a1), t1 = _mm512_unpackhi_pd(a0, a1);
+    const __m512d t2 = _mm512_unpacklo_pd(a2, a3), t3 = _mm512_unpackhi_pd(a2, a3);
+    r.x = _mm512_permutex2var_pd(t0, lo, t2), r.y = _mm512_permutex2var_pd(t1, lo, t3);
+    r.z = _mm512_permutex2var_pd(t0, hi, t2), r.w = _mm512_permutex2var_pd(t1, hi, t3);
+}
+
 // Passed by reference, not returned: vector returns from target functions trip -Wpsabi.
 __attribute__((target("avx512f,avx512vl,avx512dq"))) inline void load8(const P4* x, const std::uint32_t* idx, Rows8& r) {
 #define PBDEFORM_ROW(i) _mm256_load_pd(&x[idx[i]].x)
@@ -62,13 +74,9 @@ __attribute__((target("avx512f,avx512vl,avx512dq"))) inline void load8(const P4*
     const __m512d a2 = _mm512_insertf64x4(_mm512_castpd256_pd512(PBDEFORM_ROW(2)), PBDEFORM_ROW(6), 1);
     const __m512d a3 = _mm512_insertf64x4(_mm512_castpd256_pd512(PBDEFORM_ROW(3)), PBDEFORM_ROW(7), 1);
 #undef PBDEFORM_ROW
-    const __m512d t0 = _mm512_unpacklo_pd(a0, a1);  // x0 x1 z0 z1 x4 x5 z4 z5
-    const __m512d t1 = _mm512_unpackhi_pd(a0, a1);  // y0 y1 w0 w1 y4 y5 w4 w5
-    const __m512d t2 = _mm512_unpacklo_pd(a2, a3);  // x2 x3 z2 z3 x6 x7 z6 z7
-    const __m512d t3 = _mm512_unpackhi_pd(a2, a3);
-    const __m512i lo = _mm512_setr_epi64(0, 1, 8, 9, 4, 5, 12, 13), hi = _mm512_setr_epi64(2, 3, 10, 11, 6, 7, 14, 15);
-    r.x = _mm512_permutex2var_pd(t0, lo, t2), r.y = _mm512_permutex2var_pd(t1, lo, t3);
-    r.z = _mm512_permutex2var_pd(t0, hi, t2), r.w = _mm512_permutex2var_pd(t1, hi, t3);
+    // unpacklo(a0, a1): x0 x1 z0 z1 x4 x5 z4 z5, unpackhi: y0 y1 w0 w1 y4 y5 w4 w5.
+    rows_from_pairs(a0, a1, a2, a3, _mm512_setr_epi64(0, 1, 8, 9, 4, 5, 12, 13),
+                    _mm512_setr_epi64(2, 3, 10, 11, 6, 7, 14, 15), r);
 }
 
 __attribute__((target("avx512f,avx512vl,avx512dq"))) inline void store8(P4* x, const std::uint32_t* idx, const Rows8& r) {
@@ -95,13 +103,9 @@ __attribute__((target("avx512f,avx512vl,avx512dq"))) inline void load8_run(const
     const double* b = &x->x;
     const __m512d a0 = _mm512_loadu_pd(b), a1 = _mm512_loadu_pd(b + 8);  // x0 y0 z0 w0 x1 y1 z1 w1, x2 .. w3
     const __m512d a2 = _mm512_loadu_pd(b + 16), a3 = _mm512_loadu_pd(b + 24);
-    const __m512d t0 = _mm512_unpacklo_pd(a0, a1);  // x0 x2 z0 z2 x1 x3 z1 z3
-    const __m512d t1 = _mm512_unpackhi_pd(a0, a1);  // y0 y2 w0 w2 y1 y3 w1 w3
-    const __m512d t2 = _mm512_unpacklo_pd(a2, a3);  // x4 x6 z4 z6 x5 x7 z5 z7
-    const __m512d t3 = _mm512_unpackhi_pd(a2, a3);
-    const __m512i lo = _mm512_setr_epi64(0, 4, 1, 5, 8, 12, 9, 13), hi = _mm512_setr_epi64(2, 6, 3, 7, 10, 14, 11, 15);
-    r.x = _mm512_permutex2var_pd(t0, lo, t2), r.y = _mm512_permutex2var_pd(t1, lo, t3);
-    r.z = _mm512_permutex2var_pd(t0, hi, t2), r.w = _mm512_permutex2var_pd(t1, hi, t3);
+    // unpacklo(a0, a1): x0 x2 z0 z2 x1 x3 z1 z3, unpackhi: y0 y2 w0 w2 y1 y3 w1 w3.
+    rows_from_pairs(a0, a1, a2, a3, _mm512_setr_epi64(0, 4, 1, 5, 8, 12, 9, 13),
+                    _mm512_setr_epi64(2, 6, 3, 7, 10, 14, 11, 15), r);
 }
 
 __attribute__((target("avx512f,avx512vl,avx512dq"))) inline void store8_run(P4* x, const Rows8& r) {
