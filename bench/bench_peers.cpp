@@ -257,40 +257,67 @@ void BM_BulletHit(benchmark::State& state) {
 }
 #endif
 
-// What the machine gives two threads right now: the same compute loop (no memory traffic,
-// no sharing) on one thread, then on two at once. 2 means two whole cores; on a shared or
-// oversubscribed machine it is less, and no two-thread speedup can exceed it. bench.sh
-// runs it next to every two-thread figure it reports.
-double probe_loop(long n) {
+// What the machine gives two threads right now. Argument 0: a compute loop (no memory
+// traffic) on one thread, then the same on two at once: 2 means two whole cores. 1: one
+// streaming pass over 4 MB (a cube-24 step's working set, past each core's L2) on one
+// thread, then split in halves over two: what the cores get from the memory they share,
+// the ceiling of a speedup for memory-bound stages. bench.sh quotes both next to every
+// two-thread figure.
+double compute_loop(long n) {
     double a = 1.0001, b = 0;
     for (long i = 0; i < n; ++i) b = b * a + 1e-9, a = a * 0.9999999 + 1e-7;
     return a + b;
 }
 
+void stream_loop(double* a, const double* b, std::size_t begin, std::size_t end, int passes) {
+    for (int r = 0; r < passes; ++r)
+        for (std::size_t i = begin; i < end; ++i) a[i] = b[i] * 1.0001 + a[i];
+}
+
 void BM_TwoThreadProbe(benchmark::State& state) {
+    const bool stream = state.range(0) == 1;
     constexpr long kLoop = 100'000'000;
+    constexpr std::size_t kDoubles = (4u << 20) / 8 / 2;  // a and b: 4 MB together
+    constexpr int kPasses = 400;
+    std::vector<double> a(kDoubles, 1), b(kDoubles, 2);
+    stream_loop(a.data(), b.data(), 0, kDoubles, 1);  // warm
     double parallelism = 0;
     volatile double sink = 0;
     for (auto _ : state) {
-        auto t0 = std::chrono::steady_clock::now();
-        sink = sink + probe_loop(kLoop);
-        const double one = seconds(t0);
-        t0 = std::chrono::steady_clock::now();
-        double other = 0;
-        std::thread worker([&] { other = probe_loop(kLoop); });
-        sink = sink + probe_loop(kLoop);
-        worker.join();
-        sink = sink + other;
-        const double two = seconds(t0);
-        state.SetIterationTime(two);
-        parallelism = 2 * one / two;
+        if (stream) {
+            auto t0 = std::chrono::steady_clock::now();
+            stream_loop(a.data(), b.data(), 0, kDoubles, kPasses);
+            const double one = seconds(t0);
+            t0 = std::chrono::steady_clock::now();
+            std::thread worker([&] { stream_loop(a.data(), b.data(), kDoubles / 2, kDoubles, kPasses); });
+            stream_loop(a.data(), b.data(), 0, kDoubles / 2, kPasses);
+            worker.join();
+            const double two = seconds(t0);
+            state.SetIterationTime(two);
+            parallelism = one / two;
+            sink = sink + a[0];
+        } else {
+            auto t0 = std::chrono::steady_clock::now();
+            sink = sink + compute_loop(kLoop);
+            const double one = seconds(t0);
+            t0 = std::chrono::steady_clock::now();
+            double other = 0;
+            std::thread worker([&] { other = compute_loop(kLoop); });
+            sink = sink + compute_loop(kLoop);
+            worker.join();
+            sink = sink + other;
+            const double two = seconds(t0);
+            state.SetIterationTime(two);
+            parallelism = 2 * one / two;
+        }
     }
+    state.SetLabel(stream ? "streaming 4 MB" : "compute");
     state.counters["parallelism"] = parallelism;
 }
 
 }  // namespace
 
-BENCHMARK(BM_TwoThreadProbe)->Iterations(1)->UseManualTime()->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_TwoThreadProbe)->Arg(0)->Arg(1)->Iterations(1)->UseManualTime()->Unit(benchmark::kMillisecond);
 
 // Peers on the sizes the issue compares, then the scaling run and the thread speedup.
 BENCHMARK(BM_PbdeformHit)->ArgsProduct({{10, 16, 24, 32, 48}, {1, 2}})->Iterations(1)->UseManualTime()->Unit(benchmark::kMillisecond);

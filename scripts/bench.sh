@@ -53,10 +53,11 @@ def spread(values, fmt):
     med = statistics.median(v)
     return (fmt % med) + " (" + (fmt % v[0]) + "-" + (fmt % v[-1]) + ")", med
 
-probe = {}  # "before" / "after" -> parallelism of each repetition of BM_TwoThreadProbe
+probe = {}  # ("compute" | "stream", "before" | "after") -> parallelism of each repetition
 for (f, name), v in list(runs.items()):
     if name.startswith("BM_TwoThreadProbe"):
-        probe["after" if f == "probe_after" else "before"] = sorted(r["parallelism"] for r in v)
+        kind = "stream" if name.startswith("BM_TwoThreadProbe/1") else "compute"
+        probe[(kind, "after" if f == "probe_after" else "before")] = sorted(r["parallelism"] for r in v)
         del runs[(f, name)]
 
 def args(name):  # BM_X/24/2/iterations:1/manual_time -> [24, 2]
@@ -106,9 +107,13 @@ if peers:
                            min(r["ms_per_frame"] for r in v), max(r["ms_per_frame"] for r in v))
     print("\n### Two threads against one (pbdeform, wall clock)\n")
     if probe:
-        desc = "; ".join(f"{k} the runs: " + ", ".join(f"{x:.2f}x" for x in probe[k]) for k in ("before", "after") if k in probe)
-        print("What the machine gave two threads during this run (bench_peers' BM_TwoThreadProbe: one compute loop, then two")
-        print(f"at once; 2.00x is two whole cores, and no speedup below can exceed it): {desc}.\n")
+        def desc(kind):
+            return "; ".join(f"{w} the runs " + ", ".join(f"{x:.2f}x" for x in probe[(kind, w)])
+                             for w in ("before", "after") if (kind, w) in probe)
+        print("What the machine gave two threads during this run (bench_peers' BM_TwoThreadProbe: a loop on one thread,")
+        print("then on two at once, each over its own data). A compute loop (2.00x: two whole cores): " + desc("compute") + ".")
+        print("A streaming loop over 4 MB, about a cube-24 step's working set (the ceiling for memory-bound stages): "
+              + desc("stream") + ".\n")
     print("| scene | 1 thread ms | 2 threads ms | speedup (median) | speedup range (worst-best) |")
     print("|---|---|---|---|---|")
     for n in sorted({k[0] for k in med}):
