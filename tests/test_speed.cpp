@@ -93,11 +93,13 @@ TEST(LinkKernel, InstructionSetPathsAgreeBitForBit) {
 
 using TwoThreads = pbdeform::test::TwoThreadExecutor;
 
-// Cube-16 (about 450 links a colour, enough for the one-region parallel sweep) hit by a
-// dynamic ball, so contacts, the rigid body and the sweep all run.
+// Cube-24 (13824 particles, about 6300 links a colour: the colours, contacts, rigid scans
+// and velocities all run in pieces on 2 workers, the colours on 4) hit by a dynamic ball,
+// so contacts, the rigid body and the sweep all run.
 World hit_world(Sweep sweep) {
-    World w({.substeps = 10, .iterations = 1, .sweep = sweep});
-    w.add_body(test::lattice_cube(16, 0.1f, {-0.75f, 0.05f, -0.75f}, 4.096f, 1e-5f));
+    // Always on every worker: the parallel stages must be what runs.
+    World w({.substeps = 10, .iterations = 1, .sweep = sweep, .adaptive_threads = false});
+    w.add_body(test::lattice_cube(24, 0.1f, {-0.75f, 0.05f, -1.15f}, 13.824f, 1e-5f));
     w.add_collider({Plane{{0, 1, 0}, 0}});
     w.add_collider({.shape = Sphere{{-1.25f, 0.8f, 0}, 0.3f},
                     .motion = Motion::dynamic,

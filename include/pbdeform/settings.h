@@ -27,6 +27,10 @@ struct WorldSettings {
     Vec3 gravity{0, -9.81f, 0};
     Sweep sweep = Sweep::shuffled;
     std::uint64_t seed = 0x5eed;  // drives the colour order (deterministic)
+    // With an executor of several workers: each step runs on all of them or on one, whichever
+    // recent steps measured faster (another process holding a core makes the parallel step
+    // the slower); false: always on all. Results are the same either way.
+    bool adaptive_threads = true;
 };
 
 using Link = std::array<std::uint32_t, 2>;

@@ -35,7 +35,8 @@ struct Stage {
 inline std::size_t piece_begin(std::size_t n, std::size_t j, std::size_t pieces) { return n * j / pieces; }
 
 // Runs stages [0, count) with run(stage, ticket, tickets); fills each stage's end_ms (ms
-// since `t0`). `run` is called concurrently from the executor's workers.
+// since `t0`). `run` is called concurrently from the executor's workers. adaptive: choose
+// between all workers and one by measured speed (WaitState); else always all.
 // Bounds of the adaptive spin before a waiting worker sleeps (pause instructions: about
 // 0.02 us each on the CPU measured, so 4096 is about 90 us).
 constexpr std::uint32_t kMinSpin = 16, kMaxSpin = 4096;
@@ -59,15 +60,15 @@ constexpr std::uint64_t kProbeEvery = 25;
 
 template <class Run>
 void run_stages(TaskExecutor& exec, Stage* stages, std::size_t count, Run& run,
-                std::chrono::steady_clock::time_point t0, WaitState& waits) {
+                std::chrono::steady_clock::time_point t0, WaitState& waits, bool adaptive) {
     std::atomic<std::uint32_t>& spin_budget = waits.spin_budget;
     const auto now_ms = [t0] {
         return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     };
     // Results do not depend on the number of workers, so going serial is always allowed.
     bool parallel = exec.workers() > 1;
-    bool record = parallel;
-    if (parallel) {
+    bool record = parallel && adaptive;
+    if (record) {
         const std::uint64_t run_index = waits.runs++;
         if (run_index == 0) {
             record = false;  // the first wakes the workers up: not a fair figure

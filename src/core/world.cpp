@@ -664,7 +664,7 @@ void World::step(float dt) {
     if (s.links_prepared_h != h) s.prepare_links(h);
     s.build_schedule(s.exec->workers());
     const auto t0 = std::chrono::steady_clock::now();
-    core::run_stages(*s.exec, s.schedule.data(), s.schedule.size(), s, t0, s.waits);
+    core::run_stages(*s.exec, s.schedule.data(), s.schedule.size(), s, t0, s.waits, s.settings.adaptive_threads);
     double before = 0;
     for (const core::Stage& st : s.schedule) {
         const double ms = st.end_ms - before;
