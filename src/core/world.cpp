@@ -663,8 +663,16 @@ void World::step(float dt) {
     s.step_h = h;
     if (s.links_prepared_h != h) s.prepare_links(h);
     s.build_schedule(s.exec->workers());
+    if (s.step_interrupted) {
+        // The last step ended in an exception (the executor's) between stages: clear the
+        // scratch its stages hand to each other.
+        std::fill(s.velocity_final.begin(), s.velocity_final.end(), std::uint8_t(0));
+        std::fill(s.contacts.staged_count.begin(), s.contacts.staged_count.end(), 0u);
+    }
+    s.step_interrupted = true;
     const auto t0 = std::chrono::steady_clock::now();
     core::run_stages(*s.exec, s.schedule.data(), s.schedule.size(), s, t0, s.waits, s.settings.adaptive_threads);
+    s.step_interrupted = false;
     double before = 0;
     for (const core::Stage& st : s.schedule) {
         const double ms = st.end_ms - before;

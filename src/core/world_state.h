@@ -161,6 +161,7 @@ struct World::State {
     std::vector<double> body_velocity_factor;  // per body, this step: (1 / h) * damping factor
     // Per particle: its velocity was already taken this substep (a contact particle).
     std::vector<std::uint8_t> velocity_final;
+    bool step_interrupted = false;  // a step's stages did not all run
     // Piece `piece` of `pieces` of a stage (run_stages calls it from the workers).
     void run_stage(const core::Stage& stage, std::size_t piece, std::size_t pieces);
     void operator()(const core::Stage& stage, std::size_t piece, std::size_t pieces) { run_stage(stage, piece, pieces); }
