@@ -308,9 +308,7 @@ void World::State::velocities_from_positions(std::size_t begin, std::size_t end)
             done[i] = 0;
             continue;
         }
-        if (px[i].w == 0) continue;
-        const double f = factor[body[i]];
-        pv[i] = {float((px[i].x - pp[i].x) * f), float((px[i].y - pp[i].y) * f), float((px[i].z - pp[i].z) * f)};
+        if (px[i].w != 0) pv[i] = displacement_velocity(px[i], pp[i], factor[body[i]]);
     }
 }
 

@@ -4,7 +4,6 @@
 // world diverges from the original (SnapshotTest.* catch it).
 #pragma once
 
-#include <atomic>
 #include <cstdint>
 #include <limits>
 #include <memory>
@@ -152,10 +151,11 @@ struct World::State {
     // Particles [begin, end): x_prev = x, then the prediction of a substep of step_h.
     void predict(std::size_t begin, std::size_t end);
     // v from the substep's displacement, with the body's damping (pinned: left at 0).
+    static Vec3 displacement_velocity(const P4& now, const P4& before, double factor) {
+        return {float((now.x - before.x) * factor), float((now.y - before.y) * factor), float((now.z - before.z) * factor)};
+    }
     void velocity_from_positions(std::size_t i) {
-        if (x[i].w == 0) return;
-        const double f = body_velocity_factor[body_of[i]];
-        v[i] = {float((x[i].x - x_prev[i].x) * f), float((x[i].y - x_prev[i].y) * f), float((x[i].z - x_prev[i].z) * f)};
+        if (x[i].w != 0) v[i] = displacement_velocity(x[i], x_prev[i], body_velocity_factor[body_of[i]]);
     }
     void velocities_from_positions(std::size_t begin, std::size_t end);
     std::vector<double> body_velocity_factor;  // per body, this step: (1 / h) * damping factor
