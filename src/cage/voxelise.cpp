@@ -58,14 +58,6 @@ double distance2(D3 p, const Triangle& t) {
     return dot(p - q, p - q);
 }
 
-double box_distance2(D3 p, D3 lo, D3 hi) {
-    double d2 = 0;
-    for (int a = 0; a < 3; ++a) {
-        const double e = std::max({lo[a] - p[a], 0.0, p[a] - hi[a]});
-        d2 += e * e;
-    }
-    return d2;
-}
 
 class WindingTree {
 public:
@@ -116,7 +108,7 @@ public:
         stack[top++] = 0;
         while (top > 0) {
             const Node& n = nodes_[stack[--top]];
-            if (box_distance2(p, n.lo, n.hi) > r2) continue;
+            if (geometry::box_distance2(p, n.lo, n.hi) > r2) continue;
             if (n.count > 0) {
                 for (std::uint32_t t = n.first; t < n.first + n.count; ++t)
                     if (distance2(p, tris_[t]) <= r2) return true;

@@ -11,15 +11,6 @@ namespace pbdeform::collision {
 
 namespace {
 
-float box_distance2(Vec3 p, Vec3 lo, Vec3 hi) {
-    float d = 0;
-    for (int a = 0; a < 3; ++a) {
-        const float e = std::max({lo[a] - p[a], 0.0f, p[a] - hi[a]});
-        d += e * e;
-    }
-    return d;
-}
-
 float angle_at(Vec3 a, Vec3 b, Vec3 c) {  // angle at a in triangle abc
     const Vec3 u = normalize(b - a), w = normalize(c - a);
     return std::acos(std::clamp(dot(u, w), -1.0f, 1.0f));
@@ -123,11 +114,11 @@ MeshBvh::Hit MeshBvh::closest(Vec3 p) const {
     stack[top++] = 0;
     while (top > 0) {
         const Node& n = nodes_[stack[--top]];
-        if (box_distance2(p, n.lo, n.hi) >= best) continue;
+        if (geometry::box_distance2(p, n.lo, n.hi) >= best) continue;
         if (n.count == 0) {
             // Nearer child first, so the other is more often pruned.
             const std::uint32_t a = n.first, b = n.first + 1;
-            const float da = box_distance2(p, nodes_[a].lo, nodes_[a].hi), db = box_distance2(p, nodes_[b].lo, nodes_[b].hi);
+            const float da = geometry::box_distance2(p, nodes_[a].lo, nodes_[a].hi), db = geometry::box_distance2(p, nodes_[b].lo, nodes_[b].hi);
             if (top + 2 > 64) continue;
             if (da < db) stack[top++] = b, stack[top++] = a;
             else stack[top++] = a, stack[top++] = b;

@@ -4,7 +4,22 @@
 // vertices a, b, c.
 #pragma once
 
+#include <algorithm>
+#include <type_traits>
+
 namespace pbdeform::geometry {
+
+// Squared distance from p to the box [lo, hi] (0 inside); V indexable by [0..2].
+template <class V>
+auto box_distance2(const V& p, const V& lo, const V& hi) {
+    using T = std::decay_t<decltype(p[0])>;
+    T d2 = 0;
+    for (int a = 0; a < 3; ++a) {
+        const T e = std::max({lo[a] - p[a], T(0), p[a] - hi[a]});
+        d2 += e * e;
+    }
+    return d2;
+}
 
 template <class V>
 V closest_on_triangle(V p, V a, V b, V c, int& feature) {
