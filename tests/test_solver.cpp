@@ -93,11 +93,12 @@ TEST(Solver, FreeFlyingBodyKeepsLinearMomentum) {
 
 class StiffLattice : public ::testing::TestWithParam<Sweep> {};
 
-TEST_P(StiffLattice, SweepOrderIsStableInFallAndRest) {
-    // DESIGN.md "The sweep order decides stability": 16^3, compliance 1e-5, 1 g particles,
-    // 10 substeps, falling 0.5 m onto the plane and resting there for 10 s.
-    World w({.substeps = 10, .sweep = GetParam()});
-    BodySettings b = test::lattice_cube(16, 0.1f, {-0.75f, 0.5f, -0.75f}, 0.001f * 4096, 1e-5f);
+// DESIGN.md "The sweep order decides stability": n^3, compliance 1e-5, 1 g particles,
+// 10 substeps, falling 0.5 m onto the plane and resting there for 10 s.
+void expect_stable_fall_and_rest(int n, Sweep sweep) {
+    World w({.substeps = 10, .sweep = sweep});
+    const float side = 0.1f * float(n - 1);
+    BodySettings b = test::lattice_cube(n, 0.1f, {-side / 2, 0.5f, -side / 2}, 0.001f * float(n * n * n), 1e-5f);
     auto id = w.add_body(b);
     w.add_collider({Plane{{0, 1, 0}, 0}});
     int worst_inverted = 0;
@@ -111,10 +112,16 @@ TEST_P(StiffLattice, SweepOrderIsStableInFallAndRest) {
     }
     EXPECT_EQ(worst_inverted, 0);
     EXPECT_LT(w.max_penetration(), 0.005f);
-    // The 20 J of the fall is gone but for the body's ringing (no damping is set).
-    EXPECT_LT(w.kinetic_energy(), 0.05);
+    // The fall's energy (m g 0.5 m: 20 J at 16^3, 68 J at 24^3) is gone but for the body's
+    // ringing (no damping is set): 0.05 J at 16^3, the same per kilogram for other sizes
+    // (24^3 rings at 0.04-0.09 J with the shuffled sweep, as it did before link domains).
+    EXPECT_LT(w.kinetic_energy(), 0.05 * double(n * n * n) / 4096);
     EXPECT_NEAR(w.aabb(id).min.y, 0.05f, 0.005f);
 }
+
+// 16^3 is swept in 2 link domains, 24^3 in 4 with the cross links of 3 cuts (rebuild_links).
+TEST_P(StiffLattice, SweepOrderIsStableInFallAndRest) { expect_stable_fall_and_rest(16, GetParam()); }
+TEST_P(StiffLattice, FourDomainSweepIsStableInFallAndRest) { expect_stable_fall_and_rest(24, GetParam()); }
 
 INSTANTIATE_TEST_SUITE_P(Sweeps, StiffLattice, ::testing::Values(Sweep::shuffled, Sweep::symmetric), sweep_name);
 

@@ -13,6 +13,7 @@
 
 #include "alloc_counter.h"
 #include "constraints/links.h"
+#include "core/world_state.h"
 #include "pbdeform/cage.h"
 #include "pbdeform/world.h"
 #include "test_util.h"
@@ -93,9 +94,9 @@ TEST(LinkKernel, InstructionSetPathsAgreeBitForBit) {
 
 using TwoThreads = pbdeform::test::TwoThreadExecutor;
 
-// Cube-24 (13824 particles, about 6300 links a colour: the colours, contacts, rigid scans
-// and velocities all run in pieces on 2 workers, the colours on 4) hit by a dynamic ball,
-// so contacts, the rigid body and the sweep all run.
+// Cube-24 (13824 particles, links in 4 domains and the cross links of 3 cuts: the links,
+// contacts, rigid scans and velocities all run in pieces on 2 workers and 4) hit by a
+// dynamic ball, so contacts, the rigid body and the sweep all run.
 World hit_world(Sweep sweep) {
     // Always on every worker: the parallel stages must be what runs.
     World w({.substeps = 10, .iterations = 1, .sweep = sweep, .adaptive_threads = false});
@@ -107,6 +108,85 @@ World hit_world(Sweep sweep) {
                     .velocity = {10, 0, 0},
                     .spawn_time = 0.05f});
     return w;
+}
+
+// The link layout's invariants (rebuild_links): every link in exactly one segment; a
+// segment's links share no particle (a colour); a domain's links stay inside its particle
+// range; and, when the cuts run in parallel, no particle is on links of two cuts.
+void expect_valid_link_layout(const World& w) {
+    const World::State& s = w.internal_state();
+    const std::size_t n = s.x.size(), colours = s.colour_order.size(), domains = s.link_domains;
+    ASSERT_EQ(s.segment_begin.size(), s.link_groups() * colours + 1);
+    ASSERT_EQ(s.segment_begin.front(), 0u);
+    ASSERT_EQ(s.segment_begin.back(), s.links.size());
+    std::vector<std::size_t> seen(n, SIZE_MAX), cut_of(n, SIZE_MAX);
+    for (std::size_t g = 0; g < s.link_groups(); ++g)
+        for (std::size_t c = 0; c < colours; ++c) {
+            const std::size_t seg = g * colours + c;
+            ASSERT_LE(s.segment_begin[seg], s.segment_begin[seg + 1]);
+            for (std::size_t k = s.segment_begin[seg]; k < s.segment_begin[seg + 1]; ++k)
+                for (std::uint32_t p : {s.links.a[k], s.links.b[k]}) {
+                    EXPECT_NE(seen[p], seg) << "particle " << p << " twice in segment " << seg;
+                    seen[p] = seg;
+                    if (domains > 1 && g < domains) {
+                        EXPECT_GE(p, core::piece_begin(n, g, domains));
+                        EXPECT_LT(p, core::piece_begin(n, g + 1, domains));
+                    } else if (domains > 1 && s.cross_tickets > 1) {
+                        EXPECT_TRUE(cut_of[p] == SIZE_MAX || cut_of[p] == g) << "particle " << p << " on two cuts";
+                        cut_of[p] = g;
+                    }
+                }
+        }
+}
+
+TEST(Sweep, LinkDomainsFollowTheLayout) {
+    const auto domains = [](const World& w) { return std::pair{w.internal_state().link_domains, w.internal_state().cross_tickets}; };
+    {
+        World w = hit_world(Sweep::shuffled);  // cube-24: slabs of 6 layers, 9% cross links
+        EXPECT_EQ(domains(w), (std::pair<std::uint16_t, std::uint16_t>{4, 3}));
+        expect_valid_link_layout(w);
+    }
+    {
+        World w;
+        w.add_body(test::lattice_cube(16, 0.1f, {0, 0, 0}, 4.096f, 1e-5f));  // 4 slabs: 14% cross
+        EXPECT_EQ(domains(w), (std::pair<std::uint16_t, std::uint16_t>{2, 1}));
+        expect_valid_link_layout(w);
+        w.add_body(test::lattice_cube(10, 0.1f, {3, 0, 0}, 1.0f, 1e-5f));
+        expect_valid_link_layout(w);
+    }
+    {
+        World w;
+        w.add_body(test::lattice_cube(10, 0.1f, {0, 0, 0}, 1.0f, 1e-5f));  // too small to cut
+        EXPECT_EQ(domains(w).first, 1);
+        expect_valid_link_layout(w);
+    }
+    for (std::uint32_t long_links : {200u, 41000u}) {
+        // Links joining particles half the index range apart: a few make the cuts share
+        // particles (one worker sweeps all cross links); a quarter of all links leave no
+        // cut worth making.
+        World w;
+        BodySettings b = test::lattice_cube(24, 0.1f, {0, 0, 0}, 13.824f, 1e-5f);
+        const std::uint32_t n = std::uint32_t(b.cage.positions.size());
+        for (std::uint32_t k = 0; k < long_links; ++k) b.cage.links[k] = {k % n, (k % n + n / 2) % n};
+        b.cage.link_colours.clear();
+        w.add_body(b);
+        if (long_links == 200) {
+            EXPECT_EQ(domains(w), (std::pair<std::uint16_t, std::uint16_t>{4, 1}));
+        } else {
+            EXPECT_EQ(domains(w).first, 1);
+        }
+        expect_valid_link_layout(w);
+    }
+    {
+        // Breaking links compacts the layout in place: still valid, still the same domains.
+        World w = hit_world(Sweep::shuffled);
+        BodySettings wall = test::lattice_cube(6, 0.1f, {2.0f, 1.0f, -0.25f}, 0.216f, 2e-4f);
+        wall.break_strain = 0.02f;
+        const BodyId id = w.add_body(wall);
+        for (int f = 0; f < 40; ++f) w.step(1.0f / 60);
+        EXPECT_GT(w.broken_link_count(id), 0u);
+        expect_valid_link_layout(w);
+    }
 }
 
 TEST(Sweep, OneRegionParallelSweepIsBitIdenticalToSerial) {

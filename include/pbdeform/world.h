@@ -154,6 +154,8 @@ public:
     void restore_snapshot(std::span<const std::byte> snapshot);
 
     struct State;
+    // The runtime state itself, for the library's own tests (the type is not installed).
+    const State& internal_state() const { return *s_; }
 
 private:
     std::unique_ptr<State> s_;

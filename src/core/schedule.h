@@ -3,12 +3,14 @@
 // went to sleep in every serial gap (contacts, rigid bodies) and each wake-up cost tens of
 // microseconds, 30 times a frame.
 //
-// Each stage is cut into tickets. Workers claim tickets from one shared counter in order;
-// a ticket of stage s waits until every ticket of the stages before s is done. A ticket is
-// only ever waited on after it was claimed by a running thread, so the region never waits
-// for a worker the executor did not start: a worker that joins late finds the tickets taken
-// and returns, and with one worker the stages simply run in order. Results do not depend on
-// which thread runs a ticket: the tickets of one stage write disjoint data.
+// Each stage is cut into tickets. Workers go through the stages in order and claim tickets
+// (their own share first, then any left); a ticket of stage s waits until every ticket of
+// the stages before s is done. A worker leaves a stage only when all its tickets are
+// claimed, and a ticket is only ever waited on after a running thread claimed it, so the
+// region never waits for a worker the executor did not start: a worker that joins late
+// finds the tickets taken and returns, and with one worker the stages simply run in order.
+// Results do not depend on which thread runs a ticket: the tickets of one stage write
+// disjoint data.
 #pragma once
 
 #include <algorithm>
@@ -29,7 +31,10 @@ struct Stage {
     std::uint32_t substep;
     bool external;          // runs on the calling thread between regions (it forks itself)
     double end_ms = 0;      // written by the run: when its last ticket finished
+    std::uint64_t claimed = 0;  // the run's: bit j set once a worker took ticket j
 };
+// Stages are cut into at most this many tickets (one bit each in Stage::claimed).
+constexpr std::size_t kMaxTickets = 64;
 
 // The range of piece j of n items cut into `pieces` (piece boundaries depend only on n).
 inline std::size_t piece_begin(std::size_t n, std::size_t j, std::size_t pieces) { return n * j / pieces; }
@@ -116,10 +121,9 @@ void run_stages(TaskExecutor& exec, Stage* stages, std::size_t count, Run& run,
             struct alignas(64) Counter {
                 std::atomic<std::uint32_t> n{0};
             };
-            Counter next, done, sleepers;  // own cache lines: every worker writes them
+            Counter done, sleepers;  // own cache lines: every worker writes them
             Stage* stages;
-            std::size_t first;
-            std::uint32_t tickets;
+            std::size_t first, last;
             Run& run;
             decltype(now_ms)& clock;
             std::atomic<std::uint32_t>& spin_budget;
@@ -153,26 +157,44 @@ void run_stages(TaskExecutor& exec, Stage* stages, std::size_t count, Run& run,
                                   std::memory_order_relaxed);
             }
 
-            void work() {
-                std::size_t s = first;
-                std::uint32_t s_first = 0;  // the stage of the ticket, its first ticket
-                for (;;) {
-                    const std::uint32_t t = next.n.fetch_add(1, std::memory_order_relaxed);
-                    if (t >= tickets) return;
-                    while (t >= s_first + stages[s].tickets) s_first += stages[s++].tickets;
-                    // Every ticket before s_first was claimed before t, by a thread running it.
-                    wait_for(s_first);
-                    run(stages[s], t - s_first, std::size_t(stages[s].tickets));
-                    const std::uint32_t d = done.n.fetch_add(1, std::memory_order_seq_cst) + 1;
-                    if (d == s_first + stages[s].tickets) stages[s].end_ms = clock();
-                    // A sleeper registered before its last look at `done` is woken: either it
-                    // saw this increment or this load sees it (both sequentially consistent).
-                    if (sleepers.n.load(std::memory_order_seq_cst) > 0) done.n.notify_all();
+            // Worker `worker` of `workers`. Stage by stage, it takes its own share of the
+            // tickets first (ticket j of T belongs to worker j W / T), then any left: the
+            // same worker gets the same particles and links in every stage and substep, so
+            // they stay in its cache (with one shared counter, which handed tickets out by
+            // arrival, the prediction on 2 workers took 1.5 times its share of the profile).
+            void work(std::size_t worker, std::size_t workers) {
+                std::uint32_t s_first = 0;  // the stage's first ticket, counted over the region
+                for (std::size_t s = first; s < last; s_first += stages[s++].tickets) {
+                    Stage& stage = stages[s];
+                    const std::uint32_t count = stage.tickets;
+                    std::atomic_ref<std::uint64_t> claimed(stage.claimed);
+                    const std::uint64_t all = count == 64 ? ~0ull : (1ull << count) - 1;
+                    if (claimed.load(std::memory_order_relaxed) == all) continue;
+                    const auto own = [&](std::size_t w) { return std::uint32_t((w * count + workers - 1) / workers); };
+                    const std::uint32_t lo = own(worker);
+                    for (std::uint32_t k = 0; k < count; ++k) {
+                        const std::uint32_t j = lo + k < count ? lo + k : lo + k - count;  // own first, then on
+                        const std::uint64_t bit = 1ull << j;
+                        if (claimed.load(std::memory_order_relaxed) & bit) continue;
+                        if (claimed.fetch_or(bit, std::memory_order_relaxed) & bit) continue;
+                        // Every ticket before s_first was claimed before this one, by a running thread.
+                        wait_for(s_first);
+                        run(stage, j, std::size_t(count));
+                        const std::uint32_t d = done.n.fetch_add(1, std::memory_order_seq_cst) + 1;
+                        if (d == s_first + count) stage.end_ms = clock();
+                        // A sleeper registered before its last look at `done` is woken: either it
+                        // saw this increment or this load sees it (both sequentially consistent).
+                        if (sleepers.n.load(std::memory_order_seq_cst) > 0) done.n.notify_all();
+                    }
                 }
             }
-        } region{{}, {}, {}, stages, s, std::uint32_t(tickets), run, now_ms, spin_budget};
+        } region{{}, {}, stages, s, e, run, now_ms, spin_budget};
+        for (std::size_t i = s; i < e; ++i) stages[i].claimed = 0;
         // One reference captured: the executor's std::function holds it without allocating.
-        exec.parallel_for(std::size_t(exec.workers()), 1, [&region](std::size_t, std::size_t) { region.work(); });
+        const std::size_t workers = std::size_t(exec.workers());
+        exec.parallel_for(workers, 1, [&region, workers](std::size_t wb, std::size_t we) {
+            for (std::size_t w = wb; w < we; ++w) region.work(w, workers);
+        });
         s = e;
     }
     if (record) {

@@ -19,7 +19,7 @@ namespace pbdeform {
 namespace {
 
 constexpr char kMagic[8] = {'P', 'B', 'D', 'S', 'N', 'A', 'P', '\0'};
-constexpr std::uint32_t kVersion = 1;
+constexpr std::uint32_t kVersion = 2;  // 2: links laid out by domain (segments)
 
 [[noreturn]] void refuse(const std::string& what) { throw std::invalid_argument("restore_snapshot: " + what); }
 
@@ -91,7 +91,8 @@ struct Decoded {
     std::vector<P4> x, x_prev;
     std::vector<Vec3> v;
     constraints::LinkArrays links;
-    std::vector<std::uint32_t> colour_begin, colour_order;
+    std::vector<std::uint32_t> segment_begin, colour_order;
+    std::uint16_t link_domains = 1, cross_tickets = 1;
     std::uint64_t colour_order_seeded = 0;
     std::vector<Vec3> pin_target;
     std::vector<float> creep_rate;
@@ -154,7 +155,8 @@ std::vector<std::byte> World::save_snapshot() const {
     w.put(s.time), w.put(s.substep_counter);
     w.put_vec(s.x), w.put_vec(s.x_prev), w.put_vec(s.v);
     for_link_fields(s.links, [&](const auto& field) { w.put_vec(field); });
-    w.put_vec(s.colour_begin), w.put_vec(s.colour_order), w.put(s.colour_order_seeded);
+    w.put(s.link_domains), w.put(s.cross_tickets);
+    w.put_vec(s.segment_begin), w.put_vec(s.colour_order), w.put(s.colour_order_seeded);
     w.put_vec(s.pins.target);
     w.put_vec(s.creep_rate), w.put(s.creep_h);
     w.put_vec(s.events);
@@ -244,14 +246,17 @@ void World::restore_snapshot(std::span<const std::byte> snapshot) {
     if (link_slots > total_links) refuse("more link slots than links");
     for (std::size_t k = 0; k < link_slots; ++k)
         if (d.links.a[k] >= n || d.links.b[k] >= n) refuse("a link joins a particle out of range");
-    d.colour_begin = rd.get_vec<std::uint32_t>();
+    d.link_domains = rd.get<std::uint16_t>(), d.cross_tickets = rd.get<std::uint16_t>();
+    d.segment_begin = rd.get_vec<std::uint32_t>();
     d.colour_order = rd.get_vec<std::uint32_t>();
     d.colour_order_seeded = rd.get<std::uint64_t>();
-    if (d.colour_begin.empty() || d.colour_begin.front() != 0 || d.colour_begin.back() != link_slots ||
-        d.colour_order.size() + 1 != d.colour_begin.size())
-        refuse("invalid colour layout");
-    for (std::size_t c = 1; c < d.colour_begin.size(); ++c)
-        if (d.colour_begin[c] < d.colour_begin[c - 1]) refuse("invalid colour layout");
+    const std::size_t groups = d.link_domains == 1 ? 1 : 2 * std::size_t(d.link_domains) - 1;
+    if (d.link_domains < 1 || (d.cross_tickets != 1 && d.cross_tickets + 1 != d.link_domains) || d.segment_begin.empty() ||
+        d.segment_begin.front() != 0 || d.segment_begin.back() != link_slots ||
+        groups * d.colour_order.size() + 1 != d.segment_begin.size())
+        refuse("invalid link layout");
+    for (std::size_t c = 1; c < d.segment_begin.size(); ++c)
+        if (d.segment_begin[c] < d.segment_begin[c - 1]) refuse("invalid link layout");
     for (std::uint32_t c : d.colour_order)
         if (c >= d.colour_order.size()) refuse("invalid colour order");
     d.pin_target = rd.get_vec<Vec3>(s.pins.particle.size());
@@ -327,7 +332,8 @@ void World::restore_snapshot(std::span<const std::byte> snapshot) {
     s.x = std::move(d.x), s.x_prev = std::move(d.x_prev), s.v = std::move(d.v);
     s.links = std::move(d.links);
     s.links_prepared_h = -1;  // inv_denom is derived, not saved
-    s.colour_begin = std::move(d.colour_begin), s.colour_order = std::move(d.colour_order);
+    s.segment_begin = std::move(d.segment_begin), s.colour_order = std::move(d.colour_order);
+    s.link_domains = d.link_domains, s.cross_tickets = d.cross_tickets;
     s.colour_order_seeded = d.colour_order_seeded;
     s.pins.target = std::move(d.pin_target);
     s.creep_rate = std::move(d.creep_rate), s.creep_h = d.creep_h;
@@ -340,7 +346,7 @@ void World::restore_snapshot(std::span<const std::byte> snapshot) {
     // Events name bodies by this world's ids.
     for (LinkEvent& e : s.events) e.body.generation = s.bodies[e.body.index].generation;
     s.rebuild_slot_local();  // derived from the slots
-    s.find_colour_tails();
+    s.find_segment_tails();
     s.reserve_events();
     s.body_damping_factor = std::move(d.body_damping_factor);
     s.fixed = std::move(d.fixed), s.rigids = std::move(d.rigids);

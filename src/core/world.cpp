@@ -68,51 +68,120 @@ void World::State::rebuild_adjacency() {
     any_pairs = self || colliding > 1;
 }
 
-// Lays every body's links out by colour. Bodies never share particles, so colour c of one
-// body and colour c of another can run in the same parallel batch.
+// Domains (issue 8): the particles are cut into `link_domains` contiguous index ranges and
+// a link whose ends lie in one range belongs to that domain; the links joining two ranges
+// are the cross links. Domains share no particle, so each sweeps all its colours with no
+// hand-over between colours, and the sweep order (domains, then cross links, each colour
+// by colour in the substep's order) is the same on any number of workers. Cage lattices
+// number their points x fastest, so a range is a slab of grid layers and only the layers
+// at a cut have cross links. Chosen from the layout alone (never from the worker count):
+// the most domains, up to kMaxDomains, whose cross links stay under kMaxCrossShare of all
+// links with at least kMinDomainLinks per domain.
+namespace {
+constexpr std::uint32_t kMaxDomains = 8, kMinDomainLinks = 8192;
+constexpr double kMaxCrossShare = 0.10;
+static_assert(kMaxDomains <= core::kMaxTickets && collision::ContactBuffer::kMaxPieces <= core::kMaxTickets);
+// The domain of particle p when n particles are cut into d ranges at n j / d.
+std::uint32_t domain_of(std::uint32_t p, std::size_t n, std::uint32_t d) {
+    return std::uint32_t(((std::uint64_t(p) + 1) * d + n - 1) / n - 1);
+}
+}  // namespace
+
+// Lays every body's links out by group (domain, then cross links), then colour. Bodies
+// never share particles, so colour c of one body and colour c of another can run in the
+// same parallel batch.
 void World::State::rebuild_links() {
     struct Rec {
-        std::uint16_t colour;
+        std::uint32_t segment;  // group * colours + colour
         std::uint32_t body, local;
     };
     std::vector<Rec> recs;
     std::size_t total = 0;
     for (auto& b : bodies) total += b.link_colours.size();
     recs.reserve(total);
-    std::uint16_t colours = 0;
+    std::uint32_t colours = 0;
+    std::vector<std::uint32_t> ends_a, ends_b, order;
+    ends_a.reserve(total), ends_b.reserve(total);
     for (std::uint32_t bi = 0; bi < bodies.size(); ++bi)
         for (std::uint32_t k = 0; k < bodies[bi].link_colours.size(); ++k) {
             if (bodies[bi].link_broken[k]) continue;
+            const Link& l = bodies[bi].settings.cage.links[k];
             recs.push_back({bodies[bi].link_colours[k], bi, k});
-            colours = std::max<std::uint16_t>(colours, std::uint16_t(bodies[bi].link_colours[k] + 1));
+            ends_a.push_back(bodies[bi].first + l[0]), ends_b.push_back(bodies[bi].first + l[1]);
+            colours = std::max<std::uint32_t>(colours, bodies[bi].link_colours[k] + 1u);
         }
-    std::stable_sort(recs.begin(), recs.end(), [](const Rec& a, const Rec& b) { return a.colour < b.colour; });
-    // Within a colour: whole blocks of 8 links along a row of particles first (the kernel's
-    // contiguous path), the rest after them (constraints::runs_first).
-    std::vector<std::uint32_t> ends_a(recs.size()), ends_b(recs.size()), order;
-    for (std::size_t k = 0; k < recs.size(); ++k) {
-        const BodyRec& b = bodies[recs[k].body];
-        const Link& l = b.settings.cage.links[recs[k].local];
-        ends_a[k] = b.first + l[0], ends_b[k] = b.first + l[1];
+
+    const std::size_t n = x.size(), m = recs.size();
+    link_domains = 1, cross_tickets = 1;
+    for (std::uint32_t d = kMaxDomains; d >= 2; d /= 2) {
+        if (m < std::size_t(d) * kMinDomainLinks) continue;
+        std::size_t cross = 0;
+        for (std::size_t k = 0; k < m; ++k) cross += domain_of(ends_a[k], n, d) != domain_of(ends_b[k], n, d);
+        if (double(cross) <= kMaxCrossShare * double(m)) {
+            link_domains = std::uint16_t(d);
+            break;
+        }
     }
+    const std::uint32_t domains = link_domains;
+    std::vector<std::uint32_t> group(m, 0);
+    if (domains > 1) {
+        // Cross links by the cut they span. The cuts run in parallel when no particle is on
+        // links of two cuts (every cut joins neighbouring domains, each domain thicker than
+        // the links' reach); else all cross links go in one group, swept by one worker.
+        std::vector<std::uint32_t> cut_of(n, UINT32_MAX);
+        bool independent = true;
+        for (std::size_t k = 0; k < m; ++k) {
+            const std::uint32_t da = domain_of(ends_a[k], n, domains), db = domain_of(ends_b[k], n, domains);
+            if (da == db) {
+                group[k] = da;
+                continue;
+            }
+            const std::uint32_t cut = std::min(da, db);
+            group[k] = domains + cut;
+            independent = independent && std::max(da, db) == cut + 1;
+            for (std::uint32_t p : {ends_a[k], ends_b[k]}) {
+                independent = independent && (cut_of[p] == UINT32_MAX || cut_of[p] == cut);
+                cut_of[p] = cut;
+            }
+        }
+        if (independent) {
+            cross_tickets = std::uint16_t(domains - 1);
+        } else {
+            for (std::size_t k = 0; k < m; ++k) group[k] = std::min(group[k], domains);
+        }
+    }
+    for (std::size_t k = 0; k < m; ++k) recs[k].segment += group[k] * colours;
     {
-        std::vector<Rec> by_colour = recs;
-        for (std::size_t cb = 0; cb < recs.size();) {
+        std::vector<std::uint32_t> by_segment(m);
+        std::iota(by_segment.begin(), by_segment.end(), 0u);
+        std::stable_sort(by_segment.begin(), by_segment.end(),
+                         [&](std::uint32_t i, std::uint32_t j) { return recs[i].segment < recs[j].segment; });
+        std::vector<Rec> sorted(m);
+        std::vector<std::uint32_t> sa(m), sb(m);
+        for (std::size_t k = 0; k < m; ++k)
+            sorted[k] = recs[by_segment[k]], sa[k] = ends_a[by_segment[k]], sb[k] = ends_b[by_segment[k]];
+        recs = std::move(sorted), ends_a = std::move(sa), ends_b = std::move(sb);
+    }
+    // Within a segment: whole blocks of 8 links along a row of particles first (the kernel's
+    // contiguous path), the rest after them (constraints::runs_first).
+    {
+        std::vector<Rec> by_segment = recs;
+        for (std::size_t cb = 0; cb < m;) {
             std::size_t ce = cb;
-            while (ce < recs.size() && recs[ce].colour == recs[cb].colour) ++ce;
+            while (ce < m && recs[ce].segment == recs[cb].segment) ++ce;
             constraints::runs_first(ends_a.data(), ends_b.data(), cb, ce, order);
-            for (std::size_t k = cb; k < ce; ++k) recs[k] = by_colour[cb + order[k - cb]];
+            for (std::size_t k = cb; k < ce; ++k) recs[k] = by_segment[cb + order[k - cb]];
             cb = ce;
         }
     }
 
     constraints::LinkArrays old = std::move(links);
     links = {};
-    links.resize(recs.size());
-    creep_rate.assign(recs.size(), 0.0f);
+    links.resize(m);
+    creep_rate.assign(m, 0.0f);
     creep_h = -1;
-    colour_begin.assign(std::size_t(colours) + 1, 0);
-    for (std::size_t k = 0; k < recs.size(); ++k) {
+    segment_begin.assign(link_groups() * colours + 1, 0);
+    for (std::size_t k = 0; k < m; ++k) {
         BodyRec& b = bodies[recs[k].body];
         const Link& l = b.settings.cage.links[recs[k].local];
         links.a[k] = b.first + l[0];
@@ -131,33 +200,33 @@ void World::State::rebuild_links() {
         links.max_plastic[k] = pl.enabled ? pl.max : 0.0f;
         links.break_at[k] = b.settings.break_strain > 0 ? b.settings.break_strain : inf;
         creep_rate[k] = pl.enabled ? pl.creep : 0.0f;
-        colour_begin[recs[k].colour + 1] = std::uint32_t(k + 1);
+        segment_begin[recs[k].segment + 1] = std::uint32_t(k + 1);
     }
-    // Colours a body does not use leave gaps: carry the running end forward.
-    for (std::size_t c = 1; c < colour_begin.size(); ++c) colour_begin[c] = std::max(colour_begin[c], colour_begin[c - 1]);
+    // Segments no link uses leave gaps: carry the running end forward.
+    for (std::size_t c = 1; c < segment_begin.size(); ++c) segment_begin[c] = std::max(segment_begin[c], segment_begin[c - 1]);
     // Slot maps after the fill, so the loop above could read the previous layout.
     for (auto& b : bodies) b.link_slot.assign(b.link_colours.size(), UINT32_MAX);
-    for (std::size_t k = 0; k < recs.size(); ++k) bodies[recs[k].body].link_slot[recs[k].local] = std::uint32_t(k);
+    for (std::size_t k = 0; k < m; ++k) bodies[recs[k].body].link_slot[recs[k].local] = std::uint32_t(k);
     rebuild_slot_local();
     reserve_events();
     colour_order.resize(colours);
     colour_order_seeded = UINT64_MAX;
     if (links_prepared_h > 0) prepare_links(links_prepared_h);
-    find_colour_tails();
+    find_segment_tails();
 }
 
-void World::State::find_colour_tails() {
-    colour_tail.resize(colour_order.size());
-    for (std::size_t c = 0; c < colour_tail.size(); ++c) {
-        std::size_t k = colour_begin[c];
-        const std::size_t e = colour_begin[c + 1];
+void World::State::find_segment_tails() {
+    segment_tail.resize(segment_begin.size() - 1);
+    for (std::size_t g = 0; g < segment_tail.size(); ++g) {
+        std::size_t k = segment_begin[g];
+        const std::size_t e = segment_begin[g + 1];
         const auto run = [&](std::size_t i) {
             for (std::size_t j = 1; j < 8; ++j)
                 if (links.a[i + j] != links.a[i] + j || links.b[i + j] != links.b[i] + j) return false;
             return true;
         };
         while (k + 8 <= e && run(k)) k += 8;
-        colour_tail[c] = std::uint32_t(k);
+        segment_tail[g] = std::uint32_t(k);
     }
 }
 
@@ -172,8 +241,8 @@ void World::State::remove_links(double when) {
         events.push_back({when, {bi, b.generation}, local, LinkEvent::Kind::broke});  // reserved: see reserve_events
     }
     // Close the gaps in place, keeping the order: the layout is the one rebuild_links would
-    // make without the snapped links, and nothing is allocated. Colours keep their number
-    // (an emptied colour is an empty range).
+    // make without the snapped links, and nothing is allocated. Segments keep their number
+    // (an emptied one is an empty range).
     std::size_t keep = 0, dead = 0;
     for (std::size_t k = 0; k < links.size(); ++k) {
         if (dead < broken_scratch.size() && broken_scratch[dead] == k) {
@@ -189,14 +258,14 @@ void World::State::remove_links(double when) {
         ++keep;
     }
     dead = 0;
-    for (std::uint32_t& begin : colour_begin) {
+    for (std::uint32_t& begin : segment_begin) {
         while (dead < broken_scratch.size() && broken_scratch[dead] < begin) ++dead;
         begin -= std::uint32_t(dead);
     }
     links.resize(keep);  // shrinking: no allocation
     creep_rate.resize(keep);
     slot_local.resize(keep);
-    find_colour_tails();
+    find_segment_tails();
 }
 
 void World::State::rebuild_slot_local() {
@@ -228,6 +297,8 @@ enum Op : std::uint8_t {
     kPredict,        // parallel over particles: position Verlet prediction
     kBeginSubstep,   // serial: rigid bodies' prediction, colour order, contact bookkeeping
     kColour,         // parallel over one colour's links; arg: position in the sweep | kReverse
+    kDomains,        // one ticket per link domain, each through all colours; arg: kReverse or 0
+    kCross,          // the cross links, one ticket per cut (or one); arg: kReverse or 0
     kMaterials,      // external: tets and shape matching; arg: 1 for the backward half
     kPairs,          // serial: particle-particle contacts
     kContacts,       // parallel over particles: fixed colliders; arg: iteration
@@ -242,6 +313,7 @@ enum Op : std::uint8_t {
 };
 enum Phase : std::uint8_t { kIntegrate, kConstraints, kCollision };
 constexpr std::uint32_t kReverse = 1u << 31, kFirstIteration = 1u << 30;
+
 
 }  // namespace
 
@@ -271,12 +343,22 @@ void World::State::build_schedule(int workers) {
         add(kBeginSubstep, kIntegrate, 1, sub);
         for (int it = 0; it < settings.iterations; ++it) {
             // Tets and shape matching after the links; a symmetric sweep mirrors the whole pass.
-            for (std::size_t c = 0; c < colours; ++c) add(kColour, kConstraints, colour_pieces, sub, std::uint32_t(c));
+            const auto sweep_links = [&](std::uint32_t direction) {
+                if (link_domains == 1) {
+                    for (std::size_t c = 0; c < colours; ++c) add(kColour, kConstraints, colour_pieces, sub, std::uint32_t(c) | direction);
+                } else if (direction == 0) {
+                    add(kDomains, kConstraints, link_domains, sub, direction);
+                    add(kCross, kConstraints, cross_tickets, sub, direction);
+                } else {
+                    add(kCross, kConstraints, cross_tickets, sub, direction);
+                    add(kDomains, kConstraints, link_domains, sub, direction);
+                }
+            };
+            sweep_links(0);
             if (!materials.empty()) add(kMaterials, kConstraints, 1, sub, 0, true);
             if (symmetric) {
                 if (!materials.empty()) add(kMaterials, kConstraints, 1, sub, 1, true);
-                for (std::size_t c = 0; c < colours; ++c)
-                    add(kColour, kConstraints, colour_pieces, sub, std::uint32_t(c) | kReverse);
+                sweep_links(kReverse);
             }
             if (any_pairs) add(kPairs, kCollision, 1, sub);
             if (!fixed.empty()) add(kContacts, kCollision, particle_pieces, sub, std::uint32_t(it));
@@ -329,6 +411,17 @@ void World::State::predict(std::size_t begin, std::size_t end) {
         // In double, so (x - x_prev) / h gives v back to 1e-16: a float product here
         // scaled every velocity by fl(h) fl(1/h) != 1 each substep, a drift of 1e-4 a second.
         px[i].x += double(pv[i].x) * hd, px[i].y += double(pv[i].y) * hd, px[i].z += double(pv[i].z) * hd;
+    }
+}
+
+void World::State::sweep_group(std::size_t g, bool backwards, float inv_h2, bool with_lambda) {
+    const std::size_t colours = colour_order.size();
+    const std::uint32_t* seg = segment_begin.data() + g * colours;
+    const std::uint32_t* tail = segment_tail.data() + g * colours;
+    for (std::size_t i = 0; i < colours; ++i) {
+        const std::uint32_t c = colour_order[backwards ? colours - 1 - i : i];
+        constraints::project_links(x.data(), links, inv_h2, seg[c], tail[c], with_lambda);
+        constraints::project_links(x.data(), links, inv_h2, tail[c], seg[c + 1], with_lambda);
     }
 }
 
@@ -394,10 +487,20 @@ void World::State::run_stage(const core::Stage& stage, std::size_t piece, std::s
             const auto cut = [&](std::size_t j) { return j == pieces ? len : (len * j / pieces) & ~std::size_t(7); };
             constraints::project_links(x.data(), links, inv_h2, b + cut(piece), b + cut(piece + 1), with_lambda);
         };
-        part(colour_begin[c], colour_tail[c]);
-        part(colour_tail[c], colour_begin[c + 1]);
+        part(segment_begin[c], segment_tail[c]);
+        part(segment_tail[c], segment_begin[c + 1]);
         break;
     }
+    case kDomains:
+        sweep_group(piece, (stage.arg & kReverse) != 0, inv_h2, with_lambda);
+        break;
+    case kCross:
+        if (pieces > 1) {
+            sweep_group(link_domains + piece, (stage.arg & kReverse) != 0, inv_h2, with_lambda);
+        } else {
+            for (std::size_t g = link_domains; g < link_groups(); ++g) sweep_group(g, (stage.arg & kReverse) != 0, inv_h2, with_lambda);
+        }
+        break;
     case kMaterials:
         materials.project(x.data(), *exec, h, with_lambda, stage.arg != 0);
         break;

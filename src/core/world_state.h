@@ -38,9 +38,14 @@ struct World::State {
     std::vector<float> mass, radius;
     std::vector<std::uint32_t> body_of;
 
-    // Links of every body, sorted by colour; a colour's range is contiguous.
+    // Links of every body, sorted by group (the domains, then the cross links: see
+    // rebuild_links), then colour. Segment g * colours + c, colour c of group g, is
+    // [segment_begin[s], segment_begin[s + 1]).
     constraints::LinkArrays links;
-    std::vector<std::uint32_t> colour_begin;  // colour c: [colour_begin[c], colour_begin[c+1])
+    std::vector<std::uint32_t> segment_begin;
+    std::uint16_t link_domains = 1;   // 1: no domains, one group, colours cut between workers
+    std::uint16_t cross_tickets = 1;  // cross-link groups swept in parallel (one per cut), or 1
+    std::size_t link_groups() const { return link_domains == 1 ? 1 : 2 * std::size_t(link_domains) - 1; }
     std::vector<std::uint32_t> colour_order;  // scratch for the per-substep shuffle
     std::uint64_t colour_order_seeded = UINT64_MAX;  // which order colour_order holds
     std::uint64_t substep_counter_seed_key() const {
@@ -130,10 +135,12 @@ struct World::State {
     // Slot -> body-local index of the link it holds (the inverse of BodyRec::link_slot).
     std::vector<std::uint32_t> slot_local;
     void rebuild_slot_local();
-    // Per colour: where its whole row blocks end (the kernel's contiguous path; a hint for
+    // Per segment: where its whole row blocks end (the kernel's contiguous path; a hint for
     // cutting a colour between workers, derived from the layout).
-    std::vector<std::uint32_t> colour_tail;
-    void find_colour_tails();
+    std::vector<std::uint32_t> segment_tail;
+    void find_segment_tails();
+    // Sweeps colours of segment group g in the substep's order (backwards: reversed).
+    void sweep_group(std::size_t g, bool backwards, float inv_h2, bool with_lambda);
     // Takes the slots in broken_scratch out of the layout, in place; records their events.
     void remove_links(double when);
     void reserve_events();
