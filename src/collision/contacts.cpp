@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 namespace pbdeform::collision {
 
@@ -13,6 +14,42 @@ float filtered_normal(float memory, float depth) { return memory > 0 ? 0.5f * (m
 
 }  // namespace
 
+namespace {
+
+// The particles of [begin, end) (not pinned) within their radius of one of `planes` planes,
+// into out; returns how many.
+template <std::size_t kPlanes>
+std::size_t planes_in_reach_n(const P4* __restrict x, const float* __restrict radius, const ColliderRt* planes,
+                              std::size_t begin, std::size_t end, std::uint32_t* __restrict out) {
+    double pn[kPlanes][4];
+    for (std::size_t c = 0; c < kPlanes; ++c)
+        pn[c][0] = planes[c].normal.x, pn[c][1] = planes[c].normal.y, pn[c][2] = planes[c].normal.z,
+        pn[c][3] = planes[c].offset;
+    std::size_t found = 0;
+    for (std::size_t i = begin; i < end; ++i) {
+        const P4& p = x[i];
+        bool in_reach = false;
+        for (std::size_t c = 0; c < kPlanes; ++c)
+            in_reach |= float(pn[c][0] * p.x + pn[c][1] * p.y + pn[c][2] * p.z - pn[c][3]) < radius[i];
+        out[found] = std::uint32_t(i);
+        found += in_reach & (p.w != 0);
+    }
+    return found;
+}
+
+std::size_t planes_in_reach(const P4* x, const float* radius, const std::vector<ColliderRt>& planes, std::size_t begin,
+                            std::size_t end, std::uint32_t* out) {
+    switch (planes.size()) {
+    case 0: return 0;
+    case 1: return planes_in_reach_n<1>(x, radius, planes.data(), begin, end, out);
+    case 2: return planes_in_reach_n<2>(x, radius, planes.data(), begin, end, out);
+    case 3: return planes_in_reach_n<3>(x, radius, planes.data(), begin, end, out);
+    default: return planes_in_reach_n<4>(x, radius, planes.data(), begin, end, out);
+    }
+}
+
+}  // namespace
+
 void solve_contacts(P4* x, const P4* x_prev, const Vec3* v, const ParticleMaterial& mat,
                     const std::vector<ColliderRt>& colliders, std::size_t begin, std::size_t end,
                     ContactBuffer& contacts, std::size_t piece, bool ccd) {
@@ -21,26 +58,20 @@ void solve_contacts(P4* x, const P4* x_prev, const Vec3* v, const ParticleMateri
     // Only non-plane colliders can be crossed within a substep.
     bool thin = false;
     for (const ColliderRt& c : colliders) thin = thin || c.type != ShapeType::plane;
-    // Planes only (a ground, walls): most particles are clear of all of them. The test in
-    // double against constants held in registers, apart from the full contact code below,
-    // which the compiler must otherwise reload after every store into x (2-3x the cost).
+    // Planes only (a ground, walls): most particles are clear of all of them. A first pass
+    // lists the particles within reach of one, branch-free and with the planes in registers
+    // (no store into x to make the compiler reload them); the full contact code then runs
+    // on those only. Interleaved, the test cost 5.6 ns a particle on cube-24.
     constexpr std::size_t kQuickPlanes = 4;
     const bool quick = !thin && colliders.size() <= kQuickPlanes;
-    double pn[kQuickPlanes][4] = {};
-    for (std::size_t c = 0; quick && c < colliders.size(); ++c)
-        pn[c][0] = colliders[c].normal.x, pn[c][1] = colliders[c].normal.y, pn[c][2] = colliders[c].normal.z,
-        pn[c][3] = colliders[c].offset;
-    const std::size_t planes = colliders.size();
-    for (std::size_t i = begin; i < end; ++i) {
+    std::size_t candidates = end - begin;
+    std::uint32_t* const near = contacts.near.data() + begin;
+    if (quick) candidates = planes_in_reach(x, mat.radius, colliders, begin, end, near);
+    for (std::size_t j = 0; j < candidates; ++j) {
+        const std::size_t i = quick ? near[j] : begin + j;
         P4& p = x[i];
         if (p.w == 0) continue;
         const float r = mat.radius[i];
-        if (quick) {
-            bool near = false;
-            for (std::size_t c = 0; c < planes; ++c)
-                near = near || float(pn[c][0] * p.x + pn[c][1] * p.y + pn[c][2] * p.z - pn[c][3]) < r;
-            if (!near) continue;
-        }
         // This particle's contact: in the list from an earlier pass, staged in this one, or none yet.
         Contact* k = contacts.slot[i] >= 0 ? &contacts.list[std::size_t(contacts.slot[i])] : nullptr;
         // A particle that moved more than half its radius could have crossed a thin

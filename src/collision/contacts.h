@@ -58,6 +58,9 @@ struct ContactBuffer {
     static constexpr std::size_t kMaxPieces = 64;
     std::vector<Contact> staged;
     std::vector<std::uint32_t> staged_count;
+    // Scratch of solve_contacts, per particle: the pass's candidates (piece j from its first
+    // particle on, like `staged`).
+    std::vector<std::uint32_t> near;
 
     void begin_substep(std::size_t particles) {
         // Bodies only append particles, so indices stay valid when the world grows. Sized
@@ -65,6 +68,7 @@ struct ContactBuffer {
         slot.resize(particles, -1);
         normal_memory.resize(particles, 0.0f);
         staged.resize(particles);
+        near.resize(particles);
         staged_count.resize(kMaxPieces, 0);
         if (list.capacity() < particles) list.reserve(particles);
         if (previous.capacity() < particles) previous.reserve(particles);

@@ -176,6 +176,10 @@ __attribute__((target("avx512f,avx512vl,avx512dq"))) void project_avx512(
         }
     }
     project_scalar<kLambda>(x, ia, ib, rest, alpha, inv_denom, lambda, inv_h2, k, end);
+    // GCC emits no vzeroupper for target("avx...") functions: without it the caller's SSE
+    // code runs with the upper register halves dirty, which made every plain loop after a
+    // sweep (contacts, prediction, velocities) about 3x slower on the Zen 5 measured.
+    _mm256_zeroupper();
 }
 
 // 4 links per step with AVX2: positions in 256-bit double lanes, the maths in 128-bit floats.
@@ -243,6 +247,10 @@ __attribute__((target("avx2"))) void project_avx2(P4* __restrict x, const std::u
         store4(x, ib + k, q);
     }
     project_scalar<kLambda>(x, ia, ib, rest, alpha, inv_denom, lambda, inv_h2, k, end);
+    // GCC emits no vzeroupper for target("avx...") functions: without it the caller's SSE
+    // code runs with the upper register halves dirty, which made every plain loop after a
+    // sweep (contacts, prediction, velocities) about 3x slower on the Zen 5 measured.
+    _mm256_zeroupper();
 }
 
 // Chosen once from what the CPU reports, so one binary runs on any x86-64.

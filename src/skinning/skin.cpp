@@ -189,6 +189,7 @@ __attribute__((target("avx"))) void blend_linear_avx(const LinearBlend& b, std::
         }
         finish_normals(b, K, v0, n, nrm);
     }
+    __builtin_ia32_vzeroupper();  // not emitted by GCC for target functions (see links.cpp)
 }
 
 skinning::SkinKernel detect_kernel() {
