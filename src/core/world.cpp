@@ -417,11 +417,10 @@ void World::State::predict(std::size_t begin, std::size_t end) {
 void World::State::sweep_group(std::size_t g, bool backwards, float inv_h2, bool with_lambda) {
     const std::size_t colours = colour_order.size();
     const std::uint32_t* seg = segment_begin.data() + g * colours;
-    const std::uint32_t* tail = segment_tail.data() + g * colours;
     for (std::size_t i = 0; i < colours; ++i) {
         const std::uint32_t c = colour_order[backwards ? colours - 1 - i : i];
-        constraints::project_links(x.data(), links, inv_h2, seg[c], tail[c], with_lambda);
-        constraints::project_links(x.data(), links, inv_h2, tail[c], seg[c + 1], with_lambda);
+        // One call: the whole blocks come first, so the kernel's blocks are the same.
+        constraints::project_links(x.data(), links, inv_h2, seg[c], seg[c + 1], with_lambda);
     }
 }
 
