@@ -53,15 +53,18 @@ constexpr std::chrono::microseconds kLongSleep{500};
 struct WaitState {
     std::atomic<std::uint32_t> spin_budget{kMaxSpin};
     // Wall time of recent runs on all workers and on one (exponential averages, ms; < 0:
-    // none yet). The faster goes on; every kProbeEvery-th run takes the other, to keep its
-    // figure fresh. On a machine where another process holds a core, workers wait on ones
-    // that are off their cores at every hand-over and parallel runs cost 3x serial ones
-    // (measured on cube-24: 17-21 ms a frame against 6.7 serial); results are the same
-    // either way, so choosing by speed is free.
+    // none yet). The faster goes on; every kProbeEvery runs, kProbeRuns take the other, to
+    // keep its figure fresh. On a machine where another process holds a core, workers wait
+    // on ones that are off their cores at every hand-over and parallel runs cost 3x serial
+    // ones (measured on cube-24: 17-21 ms a frame against 6.7 serial); results are the same
+    // either way, so choosing by speed is free. Only a run that follows one in its own mode
+    // is recorded: the first parallel run after serial ones pays for waking the workers, so
+    // a lone probe run measured parallel slower than it runs.
     double parallel_ms = -1, serial_ms = -1;
     std::uint64_t runs = 0;
+    bool last_parallel = true;
 };
-constexpr std::uint64_t kProbeEvery = 25;
+constexpr std::uint64_t kProbeEvery = 25, kProbeRuns = 3;
 
 template <class Run>
 void run_stages(TaskExecutor& exec, Stage* stages, std::size_t count, Run& run,
@@ -75,15 +78,15 @@ void run_stages(TaskExecutor& exec, Stage* stages, std::size_t count, Run& run,
     bool record = parallel && adaptive;
     if (record) {
         const std::uint64_t run_index = waits.runs++;
-        if (run_index == 0) {
-            record = false;  // the first wakes the workers up: not a fair figure
-        } else if (waits.parallel_ms < 0) {
+        if (waits.parallel_ms < 0) {
             parallel = true;
         } else if (waits.serial_ms < 0) {
             parallel = false;
         } else {
-            parallel = (waits.parallel_ms <= waits.serial_ms) != (run_index % kProbeEvery == 0);
+            parallel = (waits.parallel_ms <= waits.serial_ms) != (run_index % kProbeEvery < kProbeRuns);
         }
+        record = run_index > 0 && parallel == waits.last_parallel;  // the very first wakes the workers too
+        waits.last_parallel = parallel;
     }
     std::size_t s = 0;
     while (s < count) {
@@ -162,6 +165,8 @@ void run_stages(TaskExecutor& exec, Stage* stages, std::size_t count, Run& run,
             // same worker gets the same particles and links in every stage and substep, so
             // they stay in its cache (with one shared counter, which handed tickets out by
             // arrival, the prediction on 2 workers took 1.5 times its share of the profile).
+            // Taking the others' too keeps a worker the host slowed from holding up a stage
+            // (owners only was no faster on a quiet host).
             void work(std::size_t worker, std::size_t workers) {
                 std::uint32_t s_first = 0;  // the stage's first ticket, counted over the region
                 for (std::size_t s = first; s < last; s_first += stages[s++].tickets) {
@@ -189,9 +194,9 @@ void run_stages(TaskExecutor& exec, Stage* stages, std::size_t count, Run& run,
                 }
             }
         } region{{}, {}, stages, s, e, run, now_ms, spin_budget};
+        const std::size_t workers = std::size_t(exec.workers());
         for (std::size_t i = s; i < e; ++i) stages[i].claimed = 0;
         // One reference captured: the executor's std::function holds it without allocating.
-        const std::size_t workers = std::size_t(exec.workers());
         exec.parallel_for(workers, 1, [&region, workers](std::size_t wb, std::size_t we) {
             for (std::size_t w = wb; w < we; ++w) region.work(w, workers);
         });
