@@ -6,12 +6,14 @@
 #include <algorithm>
 #include <cstring>
 #include <functional>
+#include <limits>
 #include <numeric>
 #include <random>
 #include <thread>
 #include <vector>
 
 #include "alloc_counter.h"
+#include "collision/contacts.h"
 #include "constraints/links.h"
 #include "core/world_state.h"
 #include "pbdeform/cage.h"
@@ -89,6 +91,36 @@ TEST(LinkKernel, InstructionSetPathsAgreeBitForBit) {
         }
         // The sweep really moved the particles (the comparison is not of untouched data).
         EXPECT_NE(std::memcmp(x[0].data(), start.x.data(), start.x.size() * sizeof(P4)), 0);
+    }
+}
+
+// The contact pass's plane candidates: the AVX-512 path lists exactly the particles the
+// portable loop does (jittered about the planes, pinned ones, a NaN, every count of planes,
+// ranges that leave a tail).
+TEST(PlaneCandidates, VectorPathListsTheSameParticles) {
+    std::mt19937 rng(3);
+    std::uniform_real_distribution<float> u(-0.2f, 0.2f);
+    std::vector<P4> x(1003);
+    std::vector<float> radius(x.size());
+    for (std::size_t i = 0; i < x.size(); ++i) {
+        x[i] = {5 + u(rng), u(rng), u(rng), i % 7 == 0 ? 0.0f : 100.0f, 0};
+        radius[i] = 0.02f + 0.05f * (u(rng) + 0.2f);
+    }
+    x[11].y = std::numeric_limits<double>::quiet_NaN();
+    const Plane all[4] = {{{0, 1, 0}, 0}, {{1, 0, 0}, 5.1f}, {normalize(Vec3{1, 1, 0}), 3.6f}, {{0, 0, -1}, 0.05f}};
+    for (std::size_t count = 1; count <= 4; ++count) {
+        std::vector<collision::ColliderRt> planes;
+        for (std::size_t c = 0; c < count; ++c) planes.push_back(collision::make_collider({all[c]}, nullptr));
+        for (auto [b, e] : {std::pair<std::size_t, std::size_t>{0, x.size()}, {3, 998}, {5, 12}}) {
+            std::vector<std::uint32_t> simd(x.size()), portable(x.size());
+            const std::size_t n_simd = collision::planes_in_reach(x.data(), radius.data(), planes, b, e, simd.data(), true);
+            const std::size_t n_port = collision::planes_in_reach(x.data(), radius.data(), planes, b, e, portable.data(), false);
+            ASSERT_EQ(n_simd, n_port) << count << " planes";
+            EXPECT_TRUE(std::equal(simd.begin(), simd.begin() + std::ptrdiff_t(n_simd), portable.begin()));
+            if (e - b > 100) {
+                EXPECT_GT(n_port, 0u);
+            }
+        }
     }
 }
 

@@ -1,5 +1,7 @@
 #include "collision/contacts.h"
 
+#include "core/p4_simd.h"
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -37,8 +39,8 @@ std::size_t planes_in_reach_n(const P4* __restrict x, const float* __restrict ra
     return found;
 }
 
-std::size_t planes_in_reach(const P4* x, const float* radius, const std::vector<ColliderRt>& planes, std::size_t begin,
-                            std::size_t end, std::uint32_t* out) {
+std::size_t planes_in_reach_scalar(const P4* x, const float* radius, const std::vector<ColliderRt>& planes,
+                                   std::size_t begin, std::size_t end, std::uint32_t* out) {
     switch (planes.size()) {
     case 0: return 0;
     case 1: return planes_in_reach_n<1>(x, radius, planes.data(), begin, end, out);
@@ -48,7 +50,50 @@ std::size_t planes_in_reach(const P4* x, const float* radius, const std::vector<
     }
 }
 
+#ifdef PBDEFORM_P4_SIMD
+// The same, 8 records at a time: the same operations in the same order (no fused
+// multiply-add), so the same particles.
+__attribute__((target("avx512f,avx512vl,avx512dq"))) std::size_t planes_in_reach_avx512(
+    const P4* x, const float* radius, const std::vector<ColliderRt>& planes, std::size_t begin, std::size_t end,
+    std::uint32_t* out) {
+    const std::size_t count = std::min<std::size_t>(planes.size(), 4);
+    __m512d nx[4], ny[4], nz[4], off[4];
+    for (std::size_t c = 0; c < count; ++c)
+        nx[c] = _mm512_set1_pd(planes[c].normal.x), ny[c] = _mm512_set1_pd(planes[c].normal.y),
+        nz[c] = _mm512_set1_pd(planes[c].normal.z), off[c] = _mm512_set1_pd(planes[c].offset);
+    const __m256i lanes = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+    std::size_t found = 0, i = begin;
+    for (; i + 8 <= end; i += 8) {
+        simd::Rows8 r;
+        simd::load8_run(x + i, r);
+        const __m256 rad = _mm256_loadu_ps(radius + i);
+        __mmask8 in_reach = 0;
+        for (std::size_t c = 0; c < count; ++c) {
+            const __m512d d = _mm512_sub_pd(
+                _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(nx[c], r.x), _mm512_mul_pd(ny[c], r.y)), _mm512_mul_pd(nz[c], r.z)),
+                off[c]);
+            in_reach |= _mm256_cmp_ps_mask(_mm512_cvtpd_ps(d), rad, _CMP_LT_OQ);
+        }
+        // The inverse mass is the low half of each record's fourth double; != 0 holds for NaN too.
+        const __m256 w = _mm256_castsi256_ps(_mm512_cvtepi64_epi32(_mm512_castpd_si512(r.w)));
+        const __mmask8 keep = in_reach & _mm256_cmp_ps_mask(w, _mm256_setzero_ps(), _CMP_NEQ_UQ);
+        _mm256_mask_compressstoreu_epi32(out + found, keep, _mm256_add_epi32(_mm256_set1_epi32(int(i)), lanes));
+        found += std::size_t(__builtin_popcount(keep));
+    }
+    _mm256_zeroupper();  // GCC emits none for target functions (constraints/links.cpp)
+    return found + planes_in_reach_scalar(x, radius, planes, i, end, out + found);  // the last few
+}
+#endif
+
 }  // namespace
+
+std::size_t planes_in_reach(const P4* x, const float* radius, const std::vector<ColliderRt>& planes, std::size_t begin,
+                            std::size_t end, std::uint32_t* out, bool simd_path) {
+#ifdef PBDEFORM_P4_SIMD
+    if (simd_path && !planes.empty() && simd::has_avx512()) return planes_in_reach_avx512(x, radius, planes, begin, end, out);
+#endif
+    return planes_in_reach_scalar(x, radius, planes, begin, end, out);
+}
 
 void solve_contacts(P4* x, const P4* x_prev, const Vec3* v, const ParticleMaterial& mat,
                     const std::vector<ColliderRt>& colliders, std::size_t begin, std::size_t end,
