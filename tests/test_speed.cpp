@@ -14,6 +14,7 @@
 
 #include "alloc_counter.h"
 #include "collision/contacts.h"
+#include "core/integrate.h"
 #include "constraints/links.h"
 #include "core/world_state.h"
 #include "pbdeform/cage.h"
@@ -121,6 +122,43 @@ TEST(PlaneCandidates, VectorPathListsTheSameParticles) {
                 EXPECT_GT(n_port, 0u);
             }
         }
+    }
+}
+
+// The prediction and velocity passes: the AVX-512 path gives the portable loop's bits
+// (pinned particles, contact particles whose velocity was taken, two bodies meeting inside
+// a block of 8, a range with a tail).
+TEST(IntegratePasses, VectorPathGivesThePortableBits) {
+    std::mt19937 rng(5);
+    std::uniform_real_distribution<float> u(-1, 1);
+    const std::size_t n = 1005;
+    std::vector<P4> x(n), x_prev(n);
+    std::vector<Vec3> v(n);
+    std::vector<std::uint8_t> done(n);
+    std::vector<std::uint32_t> body(n);
+    for (std::size_t i = 0; i < n; ++i) {
+        x[i] = {1000 + u(rng), u(rng), 3 * u(rng), i % 53 == 0 ? 0.0f : 1 + u(rng) * u(rng), 0};
+        x_prev[i] = x[i];
+        x_prev[i].x -= 0.01 * u(rng), x_prev[i].y -= 0.01 * u(rng), x_prev[i].z -= 0.01 * u(rng);
+        v[i] = {u(rng), u(rng), u(rng)};
+        done[i] = i % 37 == 0;
+        body[i] = i < 501 ? 0 : 1;
+    }
+    const double factor[2] = {600.0 * 0.999, 600.0};
+    for (auto [b, e] : {std::pair<std::size_t, std::size_t>{0, n}, {3, 1000}}) {
+        auto xs = x, ps = x_prev, xp = x, pp = x_prev;
+        auto vs = v, vp = v;
+        auto ds = done, dp = done;
+        core::velocities(xs.data(), ps.data(), vs.data(), ds.data(), body.data(), factor, b, e, true);
+        core::velocities(xp.data(), pp.data(), vp.data(), dp.data(), body.data(), factor, b, e, false);
+        EXPECT_EQ(std::memcmp(vs.data(), vp.data(), n * sizeof(Vec3)), 0);
+        EXPECT_TRUE(ds == dp);
+        core::predict(xs.data(), ps.data(), vs.data(), {0, -9.81f / 600, 0}, 1.0 / 600, b, e, true);
+        core::predict(xp.data(), pp.data(), vp.data(), {0, -9.81f / 600, 0}, 1.0 / 600, b, e, false);
+        EXPECT_EQ(std::memcmp(xs.data(), xp.data(), n * sizeof(P4)), 0);
+        EXPECT_EQ(std::memcmp(ps.data(), pp.data(), n * sizeof(P4)), 0);
+        EXPECT_EQ(std::memcmp(vs.data(), vp.data(), n * sizeof(Vec3)), 0);
+        EXPECT_NE(std::memcmp(xs.data(), x.data(), n * sizeof(P4)), 0);  // the passes did move things
     }
 }
 

@@ -14,6 +14,7 @@
 #include "collision/rigid.h"
 #include "constraints/links.h"
 #include "constraints/pins.h"
+#include "core/integrate.h"
 #include "core/particles.h"
 #include "core/schedule.h"
 #include "core/world_state.h"
@@ -378,40 +379,12 @@ void World::State::build_schedule(int workers) {
 }
 
 void World::State::velocities_from_positions(std::size_t begin, std::size_t end) {
-    // Local pointers: the stores into v cannot alias them, so nothing is reloaded per particle.
-    const P4* __restrict px = x.data();
-    const P4* __restrict pp = x_prev.data();
-    Vec3* __restrict pv = v.data();
-    std::uint8_t* __restrict done = velocity_final.data();
-    const std::uint32_t* __restrict body = body_of.data();
-    const double* __restrict factor = body_velocity_factor.data();
-    for (std::size_t i = begin; i < end; ++i) {
-        if (done[i]) {
-            done[i] = 0;
-            continue;
-        }
-        if (px[i].w != 0) pv[i] = displacement_velocity(px[i], pp[i], factor[body[i]]);
-    }
+    core::velocities(x.data(), x_prev.data(), v.data(), velocity_final.data(), body_of.data(), body_velocity_factor.data(),
+                     begin, end);
 }
 
 void World::State::predict(std::size_t begin, std::size_t end) {
-    // Position Verlet with the velocity kept explicitly.
-    const Vec3 dv = settings.gravity * step_h;
-    const double hd = step_h;
-    P4* __restrict px = x.data();
-    P4* __restrict pp = x_prev.data();
-    Vec3* __restrict pv = v.data();
-    for (std::size_t i = begin; i < end; ++i) {
-        pp[i] = px[i];
-        if (px[i].w == 0) {
-            pv[i] = {};
-            continue;
-        }
-        pv[i] += dv;
-        // In double, so (x - x_prev) / h gives v back to 1e-16: a float product here
-        // scaled every velocity by fl(h) fl(1/h) != 1 each substep, a drift of 1e-4 a second.
-        px[i].x += double(pv[i].x) * hd, px[i].y += double(pv[i].y) * hd, px[i].z += double(pv[i].z) * hd;
-    }
+    core::predict(x.data(), x_prev.data(), v.data(), settings.gravity * step_h, double(step_h), begin, end);
 }
 
 void World::State::sweep_group(std::size_t g, bool backwards, float inv_h2, bool with_lambda) {

@@ -17,6 +17,7 @@
 #include "collision/rigid.h"
 #include "constraints/links.h"
 #include "constraints/pins.h"
+#include "core/integrate.h"
 #include "core/materials.h"
 #include "core/particles.h"
 #include "core/schedule.h"
@@ -158,11 +159,8 @@ struct World::State {
     // Particles [begin, end): x_prev = x, then the prediction of a substep of step_h.
     void predict(std::size_t begin, std::size_t end);
     // v from the substep's displacement, with the body's damping (pinned: left at 0).
-    static Vec3 displacement_velocity(const P4& now, const P4& before, double factor) {
-        return {float((now.x - before.x) * factor), float((now.y - before.y) * factor), float((now.z - before.z) * factor)};
-    }
     void velocity_from_positions(std::size_t i) {
-        if (x[i].w != 0) v[i] = displacement_velocity(x[i], x_prev[i], body_velocity_factor[body_of[i]]);
+        if (x[i].w != 0) v[i] = core::displacement_velocity(x[i], x_prev[i], body_velocity_factor[body_of[i]]);
     }
     void velocities_from_positions(std::size_t begin, std::size_t end);
     std::vector<double> body_velocity_factor;  // per body, this step: (1 / h) * damping factor

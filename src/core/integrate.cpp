@@ -1,0 +1,148 @@
+#include "core/integrate.h"
+
+#include "core/p4_simd.h"
+
+namespace pbdeform::core {
+
+namespace {
+
+void predict_portable(P4* __restrict x, P4* __restrict x_prev, Vec3* __restrict v, Vec3 dv, double h, std::size_t begin,
+                      std::size_t end) {
+    for (std::size_t i = begin; i < end; ++i) {
+        x_prev[i] = x[i];
+        if (x[i].w == 0) {
+            v[i] = {};
+            continue;
+        }
+        v[i] += dv;
+        // In double: a float product here scaled every velocity by fl(h) fl(1/h) != 1 each
+        // substep, a drift of 1e-4 a second.
+        x[i].x += double(v[i].x) * h, x[i].y += double(v[i].y) * h, x[i].z += double(v[i].z) * h;
+    }
+}
+
+// Local pointers: the stores into v cannot alias them, so nothing is reloaded per particle.
+void velocities_portable(const P4* __restrict x, const P4* __restrict x_prev, Vec3* __restrict v,
+                         std::uint8_t* __restrict done, const std::uint32_t* __restrict body,
+                         const double* __restrict factor, std::size_t begin, std::size_t end) {
+    for (std::size_t i = begin; i < end; ++i) {
+        if (done[i]) {
+            done[i] = 0;
+            continue;
+        }
+        if (x[i].w != 0) v[i] = displacement_velocity(x[i], x_prev[i], factor[body[i]]);
+    }
+}
+
+#ifdef PBDEFORM_P4_SIMD
+static_assert(sizeof(Vec3) == 12, "8 velocities are 24 floats");
+
+// Eight Vec3 (24 floats: the first 16 in one 512-bit register, the last 8 in a 256-bit one)
+// as x, y and z lanes, and back.
+struct Vel8 {
+    __m256 x, y, z;
+};
+
+__attribute__((target("avx512f,avx512vl,avx512dq"))) inline void load_vel8(const Vec3* v, Vel8& r) {
+    const float* f = &v->x;
+    const __m512 ab = _mm512_loadu_ps(f), c = _mm512_castps256_ps512(_mm256_loadu_ps(f + 16));
+    r.x = _mm512_castps512_ps256(_mm512_permutex2var_ps(ab, _mm512_setr_epi32(0, 3, 6, 9, 12, 15, 18, 21, 0, 0, 0, 0, 0, 0, 0, 0), c));
+    r.y = _mm512_castps512_ps256(_mm512_permutex2var_ps(ab, _mm512_setr_epi32(1, 4, 7, 10, 13, 16, 19, 22, 0, 0, 0, 0, 0, 0, 0, 0), c));
+    r.z = _mm512_castps512_ps256(_mm512_permutex2var_ps(ab, _mm512_setr_epi32(2, 5, 8, 11, 14, 17, 20, 23, 0, 0, 0, 0, 0, 0, 0, 0), c));
+}
+
+__attribute__((target("avx512f,avx512vl,avx512dq"))) inline void store_vel8(Vec3* v, const Vel8& r) {
+    // Float k of the 24 is component k % 3 of velocity k / 3: lanes 0-7 of xy hold x, 8-15 y,
+    // and z comes from the second source (indices 16 on).
+    const __m512 xy = _mm512_insertf32x8(_mm512_castps256_ps512(r.x), r.y, 1), z = _mm512_castps256_ps512(r.z);
+    const __m512 ab = _mm512_permutex2var_ps(
+        xy, _mm512_setr_epi32(0, 8, 16, 1, 9, 17, 2, 10, 18, 3, 11, 19, 4, 12, 20, 5), z);
+    const __m512 c = _mm512_permutex2var_ps(
+        xy, _mm512_setr_epi32(13, 21, 6, 14, 22, 7, 15, 23, 0, 0, 0, 0, 0, 0, 0, 0), z);
+    float* f = &v->x;
+    _mm512_storeu_ps(f, ab);
+    _mm256_storeu_ps(f + 16, _mm512_castps512_ps256(c));
+}
+
+// The lanes whose inverse mass (the low half of each record's fourth double) is not 0.
+__attribute__((target("avx512f,avx512vl,avx512dq"))) inline __mmask8 moving(const simd::Rows8& r) {
+    const __m256 w = _mm256_castsi256_ps(_mm512_cvtepi64_epi32(_mm512_castpd_si512(r.w)));
+    return _mm256_cmp_ps_mask(w, _mm256_setzero_ps(), _CMP_NEQ_UQ);
+}
+
+// The portable loops' operations lane by lane, 8 particles at a time; a block with a pinned
+// particle (or, for velocities, a contact particle or two bodies) goes through the portable
+// loop, so every particle gets the same bits either way.
+__attribute__((target("avx512f,avx512vl,avx512dq"))) void predict_avx512(P4* x, P4* x_prev, Vec3* v, Vec3 dv, double h,
+                                                                          std::size_t begin, std::size_t end) {
+    const __m256 dvx = _mm256_set1_ps(dv.x), dvy = _mm256_set1_ps(dv.y), dvz = _mm256_set1_ps(dv.z);
+    const __m512d hd = _mm512_set1_pd(h);
+    std::size_t i = begin;
+    for (; i + 8 <= end; i += 8) {
+        simd::Rows8 r;
+        simd::load8_run(x + i, r);
+        if (moving(r) != 0xFF) {
+            predict_portable(x, x_prev, v, dv, h, i, i + 8);
+            continue;
+        }
+        const double* src = &x[i].x;
+        double* dst = &x_prev[i].x;
+        for (int k = 0; k < 4; ++k) _mm512_storeu_pd(dst + 8 * k, _mm512_loadu_pd(src + 8 * k));
+        Vel8 u;
+        load_vel8(v + i, u);
+        u.x = _mm256_add_ps(u.x, dvx), u.y = _mm256_add_ps(u.y, dvy), u.z = _mm256_add_ps(u.z, dvz);
+        r.x = _mm512_add_pd(r.x, _mm512_mul_pd(_mm512_cvtps_pd(u.x), hd));
+        r.y = _mm512_add_pd(r.y, _mm512_mul_pd(_mm512_cvtps_pd(u.y), hd));
+        r.z = _mm512_add_pd(r.z, _mm512_mul_pd(_mm512_cvtps_pd(u.z), hd));
+        simd::store8_run(x + i, r);
+        store_vel8(v + i, u);
+    }
+    _mm256_zeroupper();  // GCC emits none for target functions (constraints/links.cpp)
+    predict_portable(x, x_prev, v, dv, h, i, end);
+}
+
+__attribute__((target("avx512f,avx512vl,avx512dq"))) void velocities_avx512(const P4* x, const P4* x_prev, Vec3* v,
+                                                                             std::uint8_t* done, const std::uint32_t* body,
+                                                                             const double* factor, std::size_t begin,
+                                                                             std::size_t end) {
+    std::size_t i = begin;
+    for (; i + 8 <= end; i += 8) {
+        std::uint64_t flags;
+        __builtin_memcpy(&flags, done + i, sizeof flags);
+        simd::Rows8 p, q;
+        simd::load8_run(x + i, p);
+        if (flags != 0 || body[i] != body[i + 7] || moving(p) != 0xFF) {
+            velocities_portable(x, x_prev, v, done, body, factor, i, i + 8);
+            continue;
+        }
+        simd::load8_run(x_prev + i, q);
+        const __m512d f = _mm512_set1_pd(factor[body[i]]);  // bodies are index ranges: one body
+        Vel8 u;
+        u.x = _mm512_cvtpd_ps(_mm512_mul_pd(_mm512_sub_pd(p.x, q.x), f));
+        u.y = _mm512_cvtpd_ps(_mm512_mul_pd(_mm512_sub_pd(p.y, q.y), f));
+        u.z = _mm512_cvtpd_ps(_mm512_mul_pd(_mm512_sub_pd(p.z, q.z), f));
+        store_vel8(v + i, u);
+    }
+    _mm256_zeroupper();
+    velocities_portable(x, x_prev, v, done, body, factor, i, end);
+}
+#endif
+
+}  // namespace
+
+void predict(P4* x, P4* x_prev, Vec3* v, Vec3 dv, double h, std::size_t begin, std::size_t end, bool simd_path) {
+#ifdef PBDEFORM_P4_SIMD
+    if (simd_path && simd::has_avx512()) return predict_avx512(x, x_prev, v, dv, h, begin, end);
+#endif
+    predict_portable(x, x_prev, v, dv, h, begin, end);
+}
+
+void velocities(const P4* x, const P4* x_prev, Vec3* v, std::uint8_t* done, const std::uint32_t* body,
+                const double* factor, std::size_t begin, std::size_t end, bool simd_path) {
+#ifdef PBDEFORM_P4_SIMD
+    if (simd_path && simd::has_avx512()) return velocities_avx512(x, x_prev, v, done, body, factor, begin, end);
+#endif
+    velocities_portable(x, x_prev, v, done, body, factor, begin, end);
+}
+
+}  // namespace pbdeform::core

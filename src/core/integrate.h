@@ -1,0 +1,27 @@
+// The bulk passes of a substep over the particles: position Verlet prediction, and the
+// velocities from the substep's displacement. Internal.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+
+#include "core/particles.h"
+
+namespace pbdeform::core {
+
+// Particles [begin, end): x_prev = x; then, not pinned (w != 0), v += dv and x += v h (the
+// product in double, so (x - x_prev) / h gives v back to 1e-16); pinned: v = 0.
+// simd_path false: the portable loop. Both give the same bits (a test compares them).
+void predict(P4* x, P4* x_prev, Vec3* v, Vec3 dv, double h, std::size_t begin, std::size_t end, bool simd_path = true);
+
+// Particles [begin, end): where done[i] is set, clears it and leaves v alone (the contact
+// pass took that velocity); else, not pinned, v = (x - x_prev) * factor[body[i]].
+void velocities(const P4* x, const P4* x_prev, Vec3* v, std::uint8_t* done, const std::uint32_t* body,
+                const double* factor, std::size_t begin, std::size_t end, bool simd_path = true);
+
+// One particle's velocity from its displacement, with the body's factor ((1 / h) damping).
+inline Vec3 displacement_velocity(const P4& now, const P4& before, double factor) {
+    return {float((now.x - before.x) * factor), float((now.y - before.y) * factor), float((now.z - before.z) * factor)};
+}
+
+}  // namespace pbdeform::core
