@@ -322,9 +322,10 @@ void World::State::build_schedule(int workers) {
     const std::size_t n = x.size(), colours = colour_order.size();
     // Pieces: one per worker, and none below the size where a hand-over costs more than the
     // piece (measured on cube-N, 2 workers: cube-10's 400 links a colour ran 0.85x, cube-16's
-    // 1800 1.0x, cube-24's 6300 1.25x).
+    // 1800 1.0x, cube-24's 6300 1.25x; cube-16's 4096 particles in 2 pieces 1.2x faster than
+    // in one). Links in domains (rebuild_links) are cut by domain instead.
     const auto cap = [](int w) { return std::uint16_t(std::clamp(w, 1, int(collision::ContactBuffer::kMaxPieces))); };
-    const std::uint16_t particle_pieces = n >= 4096 * std::size_t(workers) ? cap(workers) : 1;
+    const std::uint16_t particle_pieces = n >= 2048 * std::size_t(workers) ? cap(workers) : 1;
     const std::uint16_t colour_pieces = links.size() >= colours * 1024 * std::size_t(workers) ? cap(workers) : 1;
     contact_pieces = particle_pieces;
     const std::uint16_t scan_pieces = rigids.size() <= 4 ? particle_pieces : 1;
