@@ -125,6 +125,7 @@ void run_stages(TaskExecutor& exec, Stage* stages, std::size_t count, Run& run,
                 std::atomic<std::uint32_t> n{0};
             };
             Counter done, sleepers;  // own cache lines: every worker writes them
+            Counter* arrived;        // per worker: 1 once it has started
             Stage* stages;
             std::size_t first, last;
             Run& run;
@@ -166,8 +167,12 @@ void run_stages(TaskExecutor& exec, Stage* stages, std::size_t count, Run& run,
             // they stay in its cache (with one shared counter, which handed tickets out by
             // arrival, the prediction on 2 workers took 1.5 times its share of the profile).
             // Taking the others' too keeps a worker the host slowed from holding up a stage
-            // (owners only was no faster on a quiet host).
+            // (owners only was no faster on a quiet host). Serial stages are the exception:
+            // they stay with worker 0 once it has started (it never passes a ticket of its
+            // own, so it takes them in time), which keeps a run of them on one core
+            // (cube-24 on 2 workers: 4% faster than when the worker free next took each).
             void work(std::size_t worker, std::size_t workers) {
+                arrived[worker].n.store(1, std::memory_order_seq_cst);
                 std::uint32_t s_first = 0;  // the stage's first ticket, counted over the region
                 for (std::size_t s = first; s < last; s_first += stages[s++].tickets) {
                     Stage& stage = stages[s];
@@ -181,6 +186,9 @@ void run_stages(TaskExecutor& exec, Stage* stages, std::size_t count, Run& run,
                         const std::uint32_t j = lo + k < count ? lo + k : lo + k - count;  // own first, then on
                         const std::uint64_t bit = 1ull << j;
                         if (claimed.load(std::memory_order_relaxed) & bit) continue;
+                        // A serial stage stays with worker 0 while it runs: taken by the
+                        // next worker free, a run of serial stages went from core to core.
+                        if (count == 1 && worker != 0 && arrived[0].n.load(std::memory_order_seq_cst)) continue;
                         if (claimed.fetch_or(bit, std::memory_order_relaxed) & bit) continue;
                         // Every ticket before s_first was claimed before this one, by a running thread.
                         wait_for(s_first);
@@ -193,8 +201,10 @@ void run_stages(TaskExecutor& exec, Stage* stages, std::size_t count, Run& run,
                     }
                 }
             }
-        } region{{}, {}, stages, s, e, run, now_ms, spin_budget};
-        const std::size_t workers = std::size_t(exec.workers());
+        };
+        const std::size_t workers = std::min(std::size_t(exec.workers()), kMaxTickets);
+        typename Region::Counter arrived[kMaxTickets];
+        Region region{{}, {}, arrived, stages, s, e, run, now_ms, spin_budget};
         for (std::size_t i = s; i < e; ++i) stages[i].claimed = 0;
         // One reference captured: the executor's std::function holds it without allocating.
         exec.parallel_for(workers, 1, [&region, workers](std::size_t wb, std::size_t we) {
