@@ -53,18 +53,22 @@ constexpr std::chrono::microseconds kLongSleep{500};
 struct WaitState {
     std::atomic<std::uint32_t> spin_budget{kMaxSpin};
     // Wall time of recent runs on all workers and on one (exponential averages, ms; < 0:
-    // none yet). The faster goes on; every kProbeEvery runs, kProbeRuns take the other, to
-    // keep its figure fresh. On a machine where another process holds a core, workers wait
-    // on ones that are off their cores at every hand-over and parallel runs cost 3x serial
-    // ones (measured on cube-24: 17-21 ms a frame against 6.7 serial); results are the same
-    // either way, so choosing by speed is free. Only a run that follows one in its own mode
-    // is recorded: the first parallel run after serial ones pays for waking the workers, so
-    // a lone probe run measured parallel slower than it runs.
+    // none yet). The faster goes on. On a machine where another process holds a core,
+    // workers wait on ones that are off their cores at every hand-over and parallel runs
+    // cost 3x serial ones (measured on cube-24: 17-21 ms a frame against 6.7 serial);
+    // results are the same either way, so choosing by speed is free. While serial runs are
+    // the faster, every kProbeEvery runs kProbeRuns go parallel, to see whether the cores
+    // came back; while parallel runs are, none goes serial: a parallel run slowed past the
+    // serial figure switches by itself, and probing cost cube-48 its 3 serial runs in 25
+    // at twice the time (1.8x on 2 threads where parallel runs gave 2.0x). Only a run
+    // that follows one in its own mode is recorded: the first parallel run after serial
+    // ones pays for waking the workers, so a lone probe measured parallel slower than it
+    // runs.
     double parallel_ms = -1, serial_ms = -1;
     std::uint64_t runs = 0;
     bool last_parallel = true;
 };
-constexpr std::uint64_t kProbeEvery = 25, kProbeRuns = 3;
+constexpr std::uint64_t kProbeEvery = 50, kProbeRuns = 2;
 
 template <class Run>
 void run_stages(TaskExecutor& exec, Stage* stages, std::size_t count, Run& run,
@@ -83,7 +87,7 @@ void run_stages(TaskExecutor& exec, Stage* stages, std::size_t count, Run& run,
         } else if (waits.serial_ms < 0) {
             parallel = false;
         } else {
-            parallel = (waits.parallel_ms <= waits.serial_ms) != (run_index % kProbeEvery < kProbeRuns);
+            parallel = waits.parallel_ms <= waits.serial_ms || run_index % kProbeEvery < kProbeRuns;
         }
         record = run_index > 0 && parallel == waits.last_parallel;  // the very first wakes the workers too
         waits.last_parallel = parallel;
@@ -215,7 +219,7 @@ void run_stages(TaskExecutor& exec, Stage* stages, std::size_t count, Run& run,
     if (record) {
         double& avg = parallel ? waits.parallel_ms : waits.serial_ms;
         const double ms = now_ms();
-        avg = avg < 0 ? ms : 0.5 * (avg + ms);
+        avg = avg < 0 ? ms : 0.75 * avg + 0.25 * ms;  // one slow run (the host's) does not switch modes
     }
 }
 
