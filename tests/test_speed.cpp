@@ -225,6 +225,14 @@ TEST(Sweep, LinkDomainsFollowTheLayout) {
         expect_valid_link_layout(w);
     }
     {
+        // Cube-48: halving its 8 domains would leave 880 KB of positions each, so 10.3%
+        // cross links are taken for 8.
+        World w;
+        w.add_body(test::lattice_cube(48, 0.1f, {0, 0, 0}, 110.592f, 1e-5f));
+        EXPECT_EQ(domains(w), (std::pair<std::uint16_t, std::uint16_t>{8, 7}));
+        expect_valid_link_layout(w);
+    }
+    {
         World w;
         w.add_body(test::lattice_cube(10, 0.1f, {0, 0, 0}, 1.0f, 1e-5f));  // too small to cut
         EXPECT_EQ(domains(w).first, 1);

@@ -77,10 +77,15 @@ void World::State::rebuild_adjacency() {
 // number their points x fastest, so a range is a slab of grid layers and only the layers
 // at a cut have cross links. Chosen from the layout alone (never from the worker count):
 // the most domains, up to kMaxDomains, whose cross links stay under kMaxCrossShare of all
-// links with at least kMinDomainLinks per domain.
+// links with at least kMinDomainLinks per domain. Cross links cost what other links cost;
+// what grows with them is the cross stage, a hand-over more. So where halving the domains
+// would leave each more positions than kLargeDomainBytes (an L2's worth, with the links
+// streaming past), the share may go to kMaxCrossShareLarge: cube-48 takes 8 domains (10.3%
+// cross links) and ran 1-12% faster on 2 threads in 6 alternating runs out of 6.
 namespace {
 constexpr std::uint32_t kMaxDomains = 8, kMinDomainLinks = 8192;
-constexpr double kMaxCrossShare = 0.10;
+constexpr double kMaxCrossShare = 0.10, kMaxCrossShareLarge = 0.15;
+constexpr std::size_t kLargeDomainBytes = 512 * 1024;
 static_assert(kMaxDomains <= core::kMaxTickets && collision::ContactBuffer::kMaxPieces <= core::kMaxTickets);
 // The domain of particle p when n particles are cut into d ranges at n j / d.
 std::uint32_t domain_of(std::uint32_t p, std::size_t n, std::uint32_t d) {
@@ -118,7 +123,8 @@ void World::State::rebuild_links() {
         if (m < std::size_t(d) * kMinDomainLinks) continue;
         std::size_t cross = 0;
         for (std::size_t k = 0; k < m; ++k) cross += domain_of(ends_a[k], n, d) != domain_of(ends_b[k], n, d);
-        if (double(cross) <= kMaxCrossShare * double(m)) {
+        const bool large = n / (d / 2) * sizeof(P4) > kLargeDomainBytes;
+        if (double(cross) <= (large ? kMaxCrossShareLarge : kMaxCrossShare) * double(m)) {
             link_domains = std::uint16_t(d);
             break;
         }
