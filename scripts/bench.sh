@@ -23,7 +23,11 @@ trap 'rm -rf "$out"' EXIT
 load_before=$(cut -d' ' -f1-3 /proc/loadavg)
 for t in "${targets[@]}"; do
   echo "bench: $t" >&2
-  "$build/bench/$t" --benchmark_repetitions="$reps" --benchmark_filter="$filter" \
+  # The peers' repetitions interleaved at random: a slow phase of the shared host then
+  # falls on pbdeform and Bullet alike instead of on whichever ran during it.
+  interleave=()
+  [ "$t" = bench_peers ] && interleave=(--benchmark_enable_random_interleaving=true)
+  "$build/bench/$t" --benchmark_repetitions="$reps" --benchmark_filter="$filter" "${interleave[@]}" \
     --benchmark_format=console --benchmark_out_format=json --benchmark_out="$out/$t.json" >&2
 done
 # The two-thread probe again, after everything: it ran first inside bench_peers.
@@ -57,7 +61,7 @@ probe = {}  # ("compute" | "stream", "before" | "after") -> parallelism of each 
 for (f, name), v in list(runs.items()):
     if name.startswith("BM_TwoThreadProbe"):
         kind = "stream" if name.startswith("BM_TwoThreadProbe/1") else "compute"
-        probe[(kind, "after" if f == "probe_after" else "before")] = sorted(r["parallelism"] for r in v)
+        probe[(kind, "after" if f == "probe_after" else "among")] = sorted(r["parallelism"] for r in v)
         del runs[(f, name)]
 
 def args(name):  # BM_X/24/2/iterations:1/manual_time -> [24, 2]
@@ -75,7 +79,8 @@ if peers:
     print("at 10 m/s hits it at t = 0.5 s; 2 s at 60 Hz, every frame timed. pbdeform: 10 substeps x 1 iteration; Bullet 3.24")
     print("btSoftBody: piterations 10, one step per frame. ns per link projection: whole step / (links x substeps x iterations),")
     print("Bullet: whole step / (links x piterations). Ratio: Bullet's ns per link / pbdeform's (median, one thread each).")
-    print("Survived: no lattice tetrahedron inverted at the end, the ball never inside or through the cube (reps that survived / all).\n")
+    print("Survived: no lattice tetrahedron inverted at the end, the ball never inside or through the cube (reps that survived / all).")
+    print("The repetitions of all these runs are interleaved at random, so a slow phase of the shared host falls on every column alike.\n")
     print("| scene | engine | particles | links | threads | ms per frame | CPU ms per frame | ns per link projection | ratio to Bullet | survived |")
     print("|---|---|---|---|---|---|---|---|---|---|")
     bullet_ns = {}
@@ -109,7 +114,7 @@ if peers:
     if probe:
         def desc(kind):
             return "; ".join(f"{w} the runs " + ", ".join(f"{x:.2f}x" for x in probe[(kind, w)])
-                             for w in ("before", "after") if (kind, w) in probe)
+                             for w in ("among", "after") if (kind, w) in probe)
         print("What the machine gave two threads during this run (bench_peers' BM_TwoThreadProbe: a loop on one thread,")
         print("then on two at once, each over its own data). A compute loop (2.00x: two whole cores): " + desc("compute") + ".")
         print("A streaming loop over 4 MB, about a cube-24 step's working set (the ceiling for memory-bound stages): "
