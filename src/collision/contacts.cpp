@@ -1,10 +1,9 @@
 #include "collision/contacts.h"
 
-#include "core/p4_simd.h"
-
 #include <algorithm>
 #include <cmath>
-#include <limits>
+
+#include "core/p4_simd.h"
 
 namespace pbdeform::collision {
 
@@ -13,10 +12,6 @@ namespace {
 // The normal correction a friction cone uses: this substep's, averaged with the recent
 // ones while the contact lasts (see ContactBuffer::normal_memory).
 float filtered_normal(float memory, float depth) { return memory > 0 ? 0.5f * (memory + depth) : depth; }
-
-}  // namespace
-
-namespace {
 
 // The particles of [begin, end) (not pinned) within their radius of one of `planes` planes,
 // into out; returns how many.
@@ -106,7 +101,8 @@ void solve_contacts(P4* x, const P4* x_prev, const Vec3* v, const ParticleMateri
     // Planes only (a ground, walls): most particles are clear of all of them. A first pass
     // lists the particles within reach of one, branch-free and with the planes in registers
     // (no store into x to make the compiler reload them); the full contact code then runs
-    // on those only. Interleaved, the test cost 5.6 ns a particle on cube-24.
+    // on those only. Cube-24 resting on the ground: 1.8 ns a particle for the portable
+    // pass, 0.5 for the 8-wide one.
     constexpr std::size_t kQuickPlanes = 4;
     const bool quick = !thin && colliders.size() <= kQuickPlanes;
     std::size_t candidates = end - begin;
