@@ -15,6 +15,7 @@
 #include "alloc_counter.h"
 #include "collision/contacts.h"
 #include "core/integrate.h"
+#include "core/schedule.h"
 #include "constraints/links.h"
 #include "core/world_state.h"
 #include "pbdeform/cage.h"
@@ -159,6 +160,45 @@ TEST(IntegratePasses, VectorPathGivesThePortableBits) {
         EXPECT_EQ(std::memcmp(ps.data(), pp.data(), n * sizeof(P4)), 0);
         EXPECT_EQ(std::memcmp(vs.data(), vp.data(), n * sizeof(Vec3)), 0);
         EXPECT_NE(std::memcmp(xs.data(), x.data(), n * sizeof(P4)), 0);  // the passes did move things
+    }
+}
+
+// The choice between all workers and one (core::choose_mode), on made-up run times.
+TEST(AdaptiveThreads, KeepsTheFasterModeAndProbesOnlyFromSerial) {
+    const auto run = [](core::WaitState& w, double parallel_ms, double serial_ms) {
+        const core::RunMode m = core::choose_mode(w);
+        if (m.record) core::record_run(w, m, m.parallel ? parallel_ms : serial_ms);
+        return m;
+    };
+    {
+        // Parallel twice as fast: after one run of each (the first of each unrecorded), it
+        // never goes serial again, and one run three times slower does not switch it.
+        core::WaitState w;
+        EXPECT_TRUE(run(w, 1, 2).parallel);   // wakes the workers: not recorded
+        EXPECT_TRUE(run(w, 1, 2).parallel);
+        EXPECT_FALSE(run(w, 1, 2).parallel);  // the first serial figure
+        EXPECT_FALSE(run(w, 1, 2).parallel);
+        int serial = 0;
+        for (int i = 0; i < 500; ++i) serial += !run(w, i == 100 ? 3.0 : 1.0, 2).parallel;
+        EXPECT_EQ(serial, 0);
+    }
+    {
+        // Serial faster (another process holds a core): 2 parallel runs in every 50, the
+        // first of them unrecorded; when the core comes back, the next probe finds it and
+        // parallel runs stay.
+        core::WaitState w;
+        for (int i = 0; i < 4; ++i) run(w, 3, 1);
+        int parallel = 0;
+        for (int i = 0; i < 500; ++i) parallel += run(w, 3, 1).parallel;
+        EXPECT_EQ(parallel, 20);
+        int serial_after = 0, parallel_after = 0;
+        for (int i = 0; i < 100; ++i) {
+            const bool p = run(w, 0.5, 1).parallel;
+            (p ? parallel_after : serial_after) += 1;
+            if (parallel_after > 0 && !p) serial_after += 1000;  // went back to serial
+        }
+        EXPECT_LE(serial_after, 50);
+        EXPECT_GE(parallel_after, 50);
     }
 }
 

@@ -60,15 +60,44 @@ struct WaitState {
     // the faster, every kProbeEvery runs kProbeRuns go parallel, to see whether the cores
     // came back; while parallel runs are, none goes serial: a parallel run slowed past the
     // serial figure switches by itself, and probing cost cube-48 its 3 serial runs in 25
-    // at twice the time (1.8x on 2 threads where parallel runs gave 2.0x). Only a run
-    // that follows one in its own mode is recorded: the first parallel run after serial
-    // ones pays for waking the workers, so a lone probe measured parallel slower than it
-    // runs.
+    // at twice the time (1.8x on 2 threads where parallel runs gave 2.0x). A probe's figure
+    // replaces the stale one, so the first probe after the cores came back switches. Only
+    // a run that follows one in its own mode is recorded: the first parallel run after
+    // serial ones pays for waking the workers, so a lone probe measured parallel slower
+    // than it runs.
     double parallel_ms = -1, serial_ms = -1;
     std::uint64_t runs = 0;
     bool last_parallel = true;
 };
 constexpr std::uint64_t kProbeEvery = 50, kProbeRuns = 2;
+
+// The adaptive choice for the next run: all workers or one, and whether its time is to be
+// recorded (see WaitState).
+struct RunMode {
+    bool parallel, record;
+    bool probe;  // parallel only to probe: its old figure is stale, the new one replaces it
+};
+inline RunMode choose_mode(WaitState& waits) {
+    const std::uint64_t run_index = waits.runs++;
+    bool parallel, probe = false;
+    if (waits.parallel_ms < 0) {
+        parallel = true;
+    } else if (waits.serial_ms < 0) {
+        parallel = false;
+    } else {
+        parallel = waits.parallel_ms <= waits.serial_ms;
+        probe = !parallel && run_index % kProbeEvery < kProbeRuns;
+        parallel = parallel || probe;
+    }
+    const bool record = run_index > 0 && parallel == waits.last_parallel;  // the very first wakes the workers too
+    waits.last_parallel = parallel;
+    return {parallel, record, probe};
+}
+inline void record_run(WaitState& waits, const RunMode& mode, double ms) {
+    double& avg = mode.parallel ? waits.parallel_ms : waits.serial_ms;
+    // A slow average otherwise, so one slow run (the host's) does not switch modes.
+    avg = avg < 0 || mode.probe ? ms : 0.75 * avg + 0.25 * ms;
+}
 
 template <class Run>
 void run_stages(TaskExecutor& exec, Stage* stages, std::size_t count, Run& run,
@@ -78,20 +107,9 @@ void run_stages(TaskExecutor& exec, Stage* stages, std::size_t count, Run& run,
         return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     };
     // Results do not depend on the number of workers, so going serial is always allowed.
-    bool parallel = exec.workers() > 1;
-    bool record = parallel && adaptive;
-    if (record) {
-        const std::uint64_t run_index = waits.runs++;
-        if (waits.parallel_ms < 0) {
-            parallel = true;
-        } else if (waits.serial_ms < 0) {
-            parallel = false;
-        } else {
-            parallel = waits.parallel_ms <= waits.serial_ms || run_index % kProbeEvery < kProbeRuns;
-        }
-        record = run_index > 0 && parallel == waits.last_parallel;  // the very first wakes the workers too
-        waits.last_parallel = parallel;
-    }
+    RunMode mode{exec.workers() > 1, false, false};
+    if (mode.parallel && adaptive) mode = choose_mode(waits);
+    const bool parallel = mode.parallel;
     std::size_t s = 0;
     while (s < count) {
         // Stages that fork themselves run here.
@@ -216,11 +234,7 @@ void run_stages(TaskExecutor& exec, Stage* stages, std::size_t count, Run& run,
         });
         s = e;
     }
-    if (record) {
-        double& avg = parallel ? waits.parallel_ms : waits.serial_ms;
-        const double ms = now_ms();
-        avg = avg < 0 ? ms : 0.75 * avg + 0.25 * ms;  // one slow run (the host's) does not switch modes
-    }
+    if (mode.record) record_run(waits, mode, now_ms());
 }
 
 }  // namespace pbdeform::core
