@@ -1,5 +1,6 @@
 // The link kernel alone: one Gauss-Seidel sweep of cube-N's 26-neighbour links, colour by
-// colour, in the World's layout (links sorted by colour), per instruction-set path. The gap
+// colour, in the World's layout (links sorted by colour), per instruction-set path, with the
+// passes into and out of the link frame (constraints/links.h). The gap
 // to bench_peers' whole-step figure is what contacts, prediction and velocities cost.
 #include <benchmark/benchmark.h>
 
@@ -68,10 +69,18 @@ void BM_LinkSweep(benchmark::State& state) {
         return;
     }
     Sweep s = make_sweep(int(state.range(0)));
-    for (auto _ : state)
+    const std::size_t n = s.x.size();
+    std::vector<std::uint32_t> body_of(n, 0);
+    const std::vector<P4> origin{s.x[n / 2]};
+    std::vector<F4> base(n), delta(n);
+    // A sweep as the World runs it: into the link frame, every colour, back.
+    for (auto _ : state) {
+        constraints::enter_link_frame(s.x.data(), body_of.data(), origin.data(), base.data(), 0, n, kernel);
         for (std::size_t c = 0; c + 1 < s.colour_begin.size(); ++c)
-            constraints::project_links(s.x.data(), s.links, 3.6e5f, s.colour_begin[c], s.colour_begin[c + 1], false,
-                                       kernel);
+            constraints::project_links(base.data(), delta.data(), s.links, 3.6e5f, s.colour_begin[c],
+                                       s.colour_begin[c + 1], false, kernel);
+        constraints::leave_link_frame(s.x.data(), delta.data(), 0, n, kernel);
+    }
     benchmark::DoNotOptimize(s.x.data());
     state.counters["ns_per_link"] = benchmark::Counter(double(state.iterations()) * double(s.links.size()) * 1e-9,
                                                        benchmark::Counter::kIsRate | benchmark::Counter::kInvert);

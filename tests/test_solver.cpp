@@ -3,9 +3,11 @@
 
 #include <algorithm>
 #include <cmath>
+#include <memory>
 #include <random>
 #include <string>
 
+#include "core/world_state.h"
 #include "pbdeform/cage.h"
 #include "pbdeform/world.h"
 #include "test_util.h"
@@ -89,6 +91,40 @@ TEST(Solver, FreeFlyingBodyKeepsLinearMomentum) {
     for (int f = 0; f < 120; ++f) w.step(1.0f / 60);
     const Vec3 p1 = w.linear_momentum(id);
     EXPECT_LT(length(p1 - p0) / length(p0), 1e-5) << "momentum drifted from " << p0.x << "," << p0.y << "," << p0.z;
+}
+
+// The link sweep works in float relative to each body's origin (constraints/links.h), so a
+// body 2 km from the world's origin deforms as one at it: the same lattice (exact in float
+// at both places), stretched and let go, in both; their shapes after a second agree to
+// 1e-6 m where the deformation is 1e-2 m. With one float frame for the whole world the
+// positions there would be rounded to 1e-4 m.
+TEST(Solver, BodyFarFromTheOriginDeformsAsOneNearIt) {
+    const auto run = [](Vec3 lo, int frames) {
+        auto w = std::make_unique<World>(WorldSettings{.substeps = 10});
+        BodySettings b = test::lattice_cube(6, 0.125f, lo, 2.0f, 1e-5f);
+        for (std::size_t i = 0; i < b.cage.positions.size(); i += 3) b.cage.positions[i].x += 0.0625f;
+        auto id = w->add_body(b);
+        for (std::uint32_t i = 0; i < 216; i += 7) w->set_position(id, i, w->position(id, i) + Vec3{0, 0.03125f, 0}, false);
+        for (int f = 0; f < frames; ++f) w->step(1.0f / 60);
+        return w;
+    };
+    const Vec3 far{2048, -1024, 4096};
+    const auto start = run({0, 0, 0}, 0), near_w = run({0, 0, 0}, 60), far_w = run(far, 60);
+    const auto& x0 = start->internal_state().x;
+    const auto& a = near_w->internal_state().x;
+    const auto& b = far_w->internal_state().x;
+    ASSERT_EQ(a.size(), b.size());
+    double worst = 0, deformed = 0;
+    for (std::size_t i = 0; i < a.size(); ++i) {
+        const double dx = (b[i].x - far.x) - a[i].x, dy = (b[i].y - far.y) - a[i].y, dz = (b[i].z - far.z) - a[i].z;
+        worst = std::max(worst, std::sqrt(dx * dx + dy * dy + dz * dz));
+        // Shape change: motion relative to particle 0's (the fall is common to all).
+        const double sx = (a[i].x - a[0].x) - (x0[i].x - x0[0].x), sy = (a[i].y - a[0].y) - (x0[i].y - x0[0].y);
+        const double sz = (a[i].z - a[0].z) - (x0[i].z - x0[0].z);
+        deformed = std::max(deformed, std::sqrt(sx * sx + sy * sy + sz * sz));
+    }
+    EXPECT_LT(worst, 1e-6) << "shapes differ by " << worst << " m";
+    EXPECT_GT(deformed, 1e-2) << "the lattice hardly deformed";
 }
 
 class StiffLattice : public ::testing::TestWithParam<Sweep> {};

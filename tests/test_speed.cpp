@@ -79,11 +79,24 @@ TEST(LinkKernel, InstructionSetPathsAgreeBitForBit) {
         for (LinkKernel kernel : {LinkKernel::scalar, LinkKernel::avx2, LinkKernel::avx512}) {
             if (kernel > best) break;
             KernelCase k = start;
+            // Two bodies, so the frame passes meet a block that spans both, and ranges that
+            // leave a tail.
+            const std::size_t n = k.x.size();
+            std::vector<std::uint32_t> body_of(n);
+            for (std::size_t i = 0; i < n; ++i) body_of[i] = i < 3 * n / 5 + 3 ? 0 : 1;
+            const std::vector<P4> origin{k.x[n / 3], k.x[4 * n / 5]};
+            std::vector<F4> base(n), delta(n);
             // Several sweeps, so a difference in one would feed into the next.
-            for (int sweep = 0; sweep < 5; ++sweep)
+            for (int sweep = 0; sweep < 5; ++sweep) {
+                constraints::enter_link_frame(k.x.data(), body_of.data(), origin.data(), base.data(), 0, n - 5, kernel);
+                constraints::enter_link_frame(k.x.data(), body_of.data(), origin.data(), base.data(), n - 5, n, kernel);
                 for (std::size_t c = 0; c + 1 < k.colour_begin.size(); ++c)
-                    constraints::project_links(k.x.data(), k.links, 3.6e5f, k.colour_begin[c], k.colour_begin[c + 1],
-                                               with_lambda, kernel);
+                    constraints::project_links(base.data(), delta.data(), k.links, 3.6e5f, k.colour_begin[c],
+                                               k.colour_begin[c + 1], with_lambda, kernel);
+                constraints::leave_link_frame(k.x.data(), delta.data(), 0, 3, kernel);
+                constraints::leave_link_frame(k.x.data(), delta.data(), 3, n, kernel);
+                for (const F4& d : delta) ASSERT_TRUE(d.x == 0 && d.y == 0 && d.z == 0 && d.w == 0) << "delta not reset";
+            }
             x.push_back(k.x);
             lambda.push_back(k.links.lambda);
         }

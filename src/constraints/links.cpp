@@ -13,13 +13,16 @@ namespace {
 // this order (no reciprocal or rsqrt estimates, no fused multiply-add), so all paths give
 // bit-identical results and the choice of path depends only on the CPU, never the answer.
 template <bool kLambda>
-void project_scalar(P4* __restrict x, const std::uint32_t* __restrict ia, const std::uint32_t* __restrict ib,
-                    const float* __restrict rest, const float* __restrict alpha, const float* __restrict inv_denom,
-                    float* __restrict lambda, float inv_h2, std::size_t begin, std::size_t end) {
+void project_scalar(const F4* __restrict base, F4* __restrict delta, const std::uint32_t* __restrict ia,
+                    const std::uint32_t* __restrict ib, const float* __restrict rest, const float* __restrict alpha,
+                    const float* __restrict inv_denom, float* __restrict lambda, float inv_h2, std::size_t begin,
+                    std::size_t end) {
     for (std::size_t k = begin; k < end; ++k) {
-        P4& p = x[ia[k]];
-        P4& q = x[ib[k]];
-        const float dx = float(p.x - q.x), dy = float(p.y - q.y), dz = float(p.z - q.z);
+        const F4& a = base[ia[k]];
+        const F4& b = base[ib[k]];
+        F4& p = delta[ia[k]];
+        F4& q = delta[ib[k]];
+        const float dx = (a.x - b.x) + (p.x - q.x), dy = (a.y - b.y) + (p.y - q.y), dz = (a.z - b.z) + (p.z - q.z);
         const float len = std::sqrt(dx * dx + dy * dy + dz * dz);
         // A zero-length pair has no direction: a zero step through a select, not a branch.
         const float inv_len = len > 1e-12f ? 1.0f / len : 0.0f;
@@ -28,56 +31,95 @@ void project_scalar(P4* __restrict x, const std::uint32_t* __restrict ia, const 
         dl *= inv_denom[k];
         if constexpr (kLambda) lambda[k] += dl;
         const float s = dl * inv_len;
-        const float sp = s * p.w, sq = s * q.w;
+        const float sp = s * a.w, sq = s * b.w;
         p.x += sp * dx, p.y += sp * dy, p.z += sp * dz;
         q.x -= sq * dx, q.y -= sq * dy, q.z -= sq * dz;
     }
 }
 
+void enter_scalar(const P4* x, const std::uint32_t* body_of, const P4* origin, F4* base, std::size_t begin,
+                  std::size_t end) {
+    for (std::size_t i = begin; i < end; ++i) {
+        const P4& o = origin[body_of[i]];
+        base[i] = {float(x[i].x - o.x), float(x[i].y - o.y), float(x[i].z - o.z), x[i].w};
+    }
+}
+
+void leave_scalar(P4* x, F4* delta, std::size_t begin, std::size_t end) {
+    for (std::size_t i = begin; i < end; ++i) {
+        x[i].x += double(delta[i].x), x[i].y += double(delta[i].y), x[i].z += double(delta[i].z);
+        delta[i] = {};
+    }
+}
+
 #ifdef PBDEFORM_P4_SIMD
 #define PBDEFORM_LINKS_X86 1
-using simd::load8_run;
-using simd::Rows8;
-using simd::rows_from_pairs;
-using simd::store8_run;
 
-// Vector paths: a block of links is projected at once, its particles loaded as whole P4
-// records and transposed into x, y, z, w lanes, then transposed back and stored. A block
-// may do this only because a colour's links share no particle (project_links' contract).
+// Vector paths: a block of 8 links is projected at once, its particles' records loaded
+// whole and transposed into x, y, z, w lanes, then transposed back and stored. A block may
+// do this only because a colour's links share no particle (project_links' contract).
 // Gathers were measured slower than loads plus shuffles on this CPU family (DESIGN.md).
+#define PBDEFORM_AVX512 __attribute__((target("avx512f,avx512vl,avx512dq")))
 
-// Passed by reference, not returned: vector returns from target functions trip -Wpsabi.
-__attribute__((target("avx512f,avx512vl,avx512dq"))) inline void load8(const P4* x, const std::uint32_t* idx, Rows8& r) {
-#define PBDEFORM_ROW(i) _mm256_load_pd(&x[idx[i]].x)
-    const __m512d a0 = _mm512_insertf64x4(_mm512_castpd256_pd512(PBDEFORM_ROW(0)), PBDEFORM_ROW(4), 1);  // x0 y0 z0 w0 x4 y4 z4 w4
-    const __m512d a1 = _mm512_insertf64x4(_mm512_castpd256_pd512(PBDEFORM_ROW(1)), PBDEFORM_ROW(5), 1);
-    const __m512d a2 = _mm512_insertf64x4(_mm512_castpd256_pd512(PBDEFORM_ROW(2)), PBDEFORM_ROW(6), 1);
-    const __m512d a3 = _mm512_insertf64x4(_mm512_castpd256_pd512(PBDEFORM_ROW(3)), PBDEFORM_ROW(7), 1);
-#undef PBDEFORM_ROW
-    // unpacklo(a0, a1): x0 x1 z0 z1 x4 x5 z4 z5, unpackhi: y0 y1 w0 w1 y4 y5 w4 w5.
-    rows_from_pairs(a0, a1, a2, a3, _mm512_setr_epi64(0, 1, 8, 9, 4, 5, 12, 13),
-                    _mm512_setr_epi64(2, 3, 10, 11, 6, 7, 14, 15), r);
+struct Lanes8 {
+    __m256 x, y, z, w;
+};
+
+// Records 0-3 in a, 4-7 in b -> lanes. Passed by reference, not returned: vector returns
+// from target functions trip -Wpsabi.
+PBDEFORM_AVX512 inline void lanes_from(__m512 a, __m512 b, Lanes8& r) {
+    const __m512i xy = _mm512_setr_epi32(0, 4, 8, 12, 16, 20, 24, 28, 1, 5, 9, 13, 17, 21, 25, 29);
+    const __m512i zw = _mm512_setr_epi32(2, 6, 10, 14, 18, 22, 26, 30, 3, 7, 11, 15, 19, 23, 27, 31);
+    const __m512 txy = _mm512_permutex2var_ps(a, xy, b), tzw = _mm512_permutex2var_ps(a, zw, b);
+    r.x = _mm512_castps512_ps256(txy), r.y = _mm512_extractf32x8_ps(txy, 1);
+    r.z = _mm512_castps512_ps256(tzw), r.w = _mm512_extractf32x8_ps(tzw, 1);
 }
 
-__attribute__((target("avx512f,avx512vl,avx512dq"))) inline void store8(P4* x, const std::uint32_t* idx, const Rows8& r) {
-    // The same two index vectors invert the transpose (see load8).
-    const __m512i lo = _mm512_setr_epi64(0, 1, 8, 9, 4, 5, 12, 13), hi = _mm512_setr_epi64(2, 3, 10, 11, 6, 7, 14, 15);
-    const __m512d t0 = _mm512_permutex2var_pd(r.x, lo, r.z), t2 = _mm512_permutex2var_pd(r.x, hi, r.z);
-    const __m512d t1 = _mm512_permutex2var_pd(r.y, lo, r.w), t3 = _mm512_permutex2var_pd(r.y, hi, r.w);
-    const __m512d a0 = _mm512_unpacklo_pd(t0, t1), a1 = _mm512_unpackhi_pd(t0, t1);
-    const __m512d a2 = _mm512_unpacklo_pd(t2, t3), a3 = _mm512_unpackhi_pd(t2, t3);
-    _mm256_store_pd(&x[idx[0]].x, _mm512_castpd512_pd256(a0));
-    _mm256_store_pd(&x[idx[1]].x, _mm512_castpd512_pd256(a1));
-    _mm256_store_pd(&x[idx[2]].x, _mm512_castpd512_pd256(a2));
-    _mm256_store_pd(&x[idx[3]].x, _mm512_castpd512_pd256(a3));
-    _mm256_store_pd(&x[idx[4]].x, _mm512_extractf64x4_pd(a0, 1));
-    _mm256_store_pd(&x[idx[5]].x, _mm512_extractf64x4_pd(a1, 1));
-    _mm256_store_pd(&x[idx[6]].x, _mm512_extractf64x4_pd(a2, 1));
-    _mm256_store_pd(&x[idx[7]].x, _mm512_extractf64x4_pd(a3, 1));
+// The inverse: lanes -> records 0-3 in a, 4-7 in b.
+PBDEFORM_AVX512 inline void records_from(const Lanes8& r, __m512& a, __m512& b) {
+    const __m512 txy = _mm512_insertf32x8(_mm512_castps256_ps512(r.x), r.y, 1);
+    const __m512 tzw = _mm512_insertf32x8(_mm512_castps256_ps512(r.z), r.w, 1);
+    const __m512i first = _mm512_setr_epi32(0, 8, 16, 24, 1, 9, 17, 25, 2, 10, 18, 26, 3, 11, 19, 27);
+    const __m512i second = _mm512_setr_epi32(4, 12, 20, 28, 5, 13, 21, 29, 6, 14, 22, 30, 7, 15, 23, 31);
+    a = _mm512_permutex2var_ps(txy, first, tzw), b = _mm512_permutex2var_ps(txy, second, tzw);
 }
 
-// Whether links k..k+7 join x[a..a+7] to x[b..b+7] (a = ia[k], b = ib[k]).
-__attribute__((target("avx512f,avx512vl,avx512dq"))) inline bool is_run(const std::uint32_t* ia, const std::uint32_t* ib) {
+PBDEFORM_AVX512 inline __m512 load4(const F4* p, const std::uint32_t* i) {
+    const __m256 lo = _mm256_insertf128_ps(_mm256_castps128_ps256(_mm_load_ps(&p[i[0]].x)), _mm_load_ps(&p[i[1]].x), 1);
+    const __m256 hi = _mm256_insertf128_ps(_mm256_castps128_ps256(_mm_load_ps(&p[i[2]].x)), _mm_load_ps(&p[i[3]].x), 1);
+    return _mm512_insertf32x8(_mm512_castps256_ps512(lo), hi, 1);
+}
+
+PBDEFORM_AVX512 inline void load8(const F4* p, const std::uint32_t* i, Lanes8& r) {
+    lanes_from(load4(p, i), load4(p, i + 4), r);
+}
+
+// Eight consecutive records p[0..7]: two 512-bit loads.
+PBDEFORM_AVX512 inline void load8_run(const F4* p, Lanes8& r) {
+    lanes_from(_mm512_loadu_ps(&p->x), _mm512_loadu_ps(&p[4].x), r);
+}
+
+PBDEFORM_AVX512 inline void store8(F4* p, const std::uint32_t* i, const Lanes8& r) {
+    __m512 a, b;
+    records_from(r, a, b);
+    _mm_store_ps(&p[i[0]].x, _mm512_castps512_ps128(a));
+    _mm_store_ps(&p[i[1]].x, _mm512_extractf32x4_ps(a, 1));
+    _mm_store_ps(&p[i[2]].x, _mm512_extractf32x4_ps(a, 2));
+    _mm_store_ps(&p[i[3]].x, _mm512_extractf32x4_ps(a, 3));
+    _mm_store_ps(&p[i[4]].x, _mm512_castps512_ps128(b));
+    _mm_store_ps(&p[i[5]].x, _mm512_extractf32x4_ps(b, 1));
+    _mm_store_ps(&p[i[6]].x, _mm512_extractf32x4_ps(b, 2));
+    _mm_store_ps(&p[i[7]].x, _mm512_extractf32x4_ps(b, 3));
+}
+
+PBDEFORM_AVX512 inline void store8_run(F4* p, const Lanes8& r) {
+    __m512 a, b;
+    records_from(r, a, b);
+    _mm512_storeu_ps(&p->x, a), _mm512_storeu_ps(&p[4].x, b);
+}
+
+// Whether links k..k+7 join particles a..a+7 to b..b+7 (a = ia[k], b = ib[k]).
+PBDEFORM_AVX512 inline bool is_run(const std::uint32_t* ia, const std::uint32_t* ib) {
     const __m256i step = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
     const __m256i ea = _mm256_add_epi32(_mm256_set1_epi32(int(ia[0])), step);
     const __m256i eb = _mm256_add_epi32(_mm256_set1_epi32(int(ib[0])), step);
@@ -87,26 +129,26 @@ __attribute__((target("avx512f,avx512vl,avx512dq"))) inline bool is_run(const st
 }
 
 template <bool kLambda>
-__attribute__((target("avx512f,avx512vl,avx512dq"))) void project_avx512(
-    P4* __restrict x, const std::uint32_t* __restrict ia, const std::uint32_t* __restrict ib,
-    const float* __restrict rest, const float* __restrict alpha, const float* __restrict inv_denom,
-    float* __restrict lambda, float inv_h2, std::size_t begin, std::size_t end) {
+PBDEFORM_AVX512 void project_avx512(const F4* __restrict base, F4* __restrict delta, const std::uint32_t* __restrict ia,
+                                    const std::uint32_t* __restrict ib, const float* __restrict rest,
+                                    const float* __restrict alpha, const float* __restrict inv_denom,
+                                    float* __restrict lambda, float inv_h2, std::size_t begin, std::size_t end) {
     const __m256 vinv_h2 = _mm256_set1_ps(inv_h2), one = _mm256_set1_ps(1.0f);
     const __m256 tiny = _mm256_set1_ps(1e-12f), sign = _mm256_set1_ps(-0.0f);
     std::size_t k = begin;
     for (; k + 8 <= end; k += 8) {
-        Rows8 p, q;
+        Lanes8 a, b, p, q;  // a, b: the ends' base records; p, q: their deltas
         const bool run = is_run(ia + k, ib + k);
-        if (run)
-            load8_run(x + ia[k], p), load8_run(x + ib[k], q);
-        else
-            load8(x, ia + k, p), load8(x, ib + k, q);
-        // The inverse mass is the low half of each record's fourth double.
-        const __m256 pw = _mm256_castsi256_ps(_mm512_cvtepi64_epi32(_mm512_castpd_si512(p.w)));
-        const __m256 qw = _mm256_castsi256_ps(_mm512_cvtepi64_epi32(_mm512_castpd_si512(q.w)));
-        const __m256 dx = _mm512_cvtpd_ps(_mm512_sub_pd(p.x, q.x));
-        const __m256 dy = _mm512_cvtpd_ps(_mm512_sub_pd(p.y, q.y));
-        const __m256 dz = _mm512_cvtpd_ps(_mm512_sub_pd(p.z, q.z));
+        if (run) {
+            load8_run(base + ia[k], a), load8_run(base + ib[k], b);
+            load8_run(delta + ia[k], p), load8_run(delta + ib[k], q);
+        } else {
+            load8(base, ia + k, a), load8(base, ib + k, b);
+            load8(delta, ia + k, p), load8(delta, ib + k, q);
+        }
+        const __m256 dx = _mm256_add_ps(_mm256_sub_ps(a.x, b.x), _mm256_sub_ps(p.x, q.x));
+        const __m256 dy = _mm256_add_ps(_mm256_sub_ps(a.y, b.y), _mm256_sub_ps(p.y, q.y));
+        const __m256 dz = _mm256_add_ps(_mm256_sub_ps(a.z, b.z), _mm256_sub_ps(p.z, q.z));
         const __m256 len = _mm256_sqrt_ps(
             _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(dx, dx), _mm256_mul_ps(dy, dy)), _mm256_mul_ps(dz, dz)));
         const __m256 inv_len = _mm256_and_ps(_mm256_cmp_ps(len, tiny, _CMP_GT_OQ), _mm256_div_ps(one, len));
@@ -118,95 +160,134 @@ __attribute__((target("avx512f,avx512vl,avx512dq"))) void project_avx512(
         dl = _mm256_mul_ps(dl, _mm256_loadu_ps(inv_denom + k));
         if constexpr (kLambda) _mm256_storeu_ps(lambda + k, _mm256_add_ps(_mm256_loadu_ps(lambda + k), dl));
         const __m256 s = _mm256_mul_ps(dl, inv_len);
-        const __m256 sp = _mm256_mul_ps(s, pw), sq = _mm256_mul_ps(s, qw);
-        p.x = _mm512_add_pd(p.x, _mm512_cvtps_pd(_mm256_mul_ps(sp, dx)));
-        p.y = _mm512_add_pd(p.y, _mm512_cvtps_pd(_mm256_mul_ps(sp, dy)));
-        p.z = _mm512_add_pd(p.z, _mm512_cvtps_pd(_mm256_mul_ps(sp, dz)));
-        q.x = _mm512_sub_pd(q.x, _mm512_cvtps_pd(_mm256_mul_ps(sq, dx)));
-        q.y = _mm512_sub_pd(q.y, _mm512_cvtps_pd(_mm256_mul_ps(sq, dy)));
-        q.z = _mm512_sub_pd(q.z, _mm512_cvtps_pd(_mm256_mul_ps(sq, dz)));
+        const __m256 sp = _mm256_mul_ps(s, a.w), sq = _mm256_mul_ps(s, b.w);
+        p.x = _mm256_add_ps(p.x, _mm256_mul_ps(sp, dx));
+        p.y = _mm256_add_ps(p.y, _mm256_mul_ps(sp, dy));
+        p.z = _mm256_add_ps(p.z, _mm256_mul_ps(sp, dz));
+        q.x = _mm256_sub_ps(q.x, _mm256_mul_ps(sq, dx));
+        q.y = _mm256_sub_ps(q.y, _mm256_mul_ps(sq, dy));
+        q.z = _mm256_sub_ps(q.z, _mm256_mul_ps(sq, dz));
         if (run) {
-            store8_run(x + ia[k], p), store8_run(x + ib[k], q);
+            store8_run(delta + ia[k], p), store8_run(delta + ib[k], q);
         } else {
-            store8(x, ia + k, p);
-            store8(x, ib + k, q);
+            store8(delta, ia + k, p);
+            store8(delta, ib + k, q);
         }
     }
-    project_scalar<kLambda>(x, ia, ib, rest, alpha, inv_denom, lambda, inv_h2, k, end);
+    project_scalar<kLambda>(base, delta, ia, ib, rest, alpha, inv_denom, lambda, inv_h2, k, end);
     // GCC emits no vzeroupper for target("avx...") functions: without it the caller's SSE
     // code runs with the upper register halves dirty, which made every plain loop after a
     // sweep (contacts, prediction, velocities) about 3x slower on the Zen 5 measured.
     _mm256_zeroupper();
 }
 
-// 4 links per step with AVX2: positions in 256-bit double lanes, the maths in 128-bit floats.
-struct Rows4 {
-    __m256d x, y, z, w;
+// The frame passes, two particles per 512-bit register with no transposes: a P4 pair's
+// doubles x y z w line up with the F4 pair's floats. The w lanes are masked off: the low half
+// of their double is the inverse mass, a denormal as a double (slow, and zero under DAZ).
+PBDEFORM_AVX512 void enter_avx512(const P4* x, const std::uint32_t* body_of, const P4* origin, F4* base,
+                                  std::size_t begin, std::size_t end) {
+    std::size_t i = begin;
+    std::uint32_t body = UINT32_MAX;
+    __m512d oo = _mm512_setzero_pd();  // the origin of `body`, twice
+    for (; i + 2 <= end; i += 2) {
+        if (body_of[i] != body_of[i + 1]) {
+            enter_scalar(x, body_of, origin, base, i, i + 2);
+            continue;
+        }
+        if (body_of[i] != body) {
+            body = body_of[i];
+            const P4& o = origin[body];
+            oo = _mm512_setr_pd(o.x, o.y, o.z, 0, o.x, o.y, o.z, 0);
+        }
+        const __m512d r = _mm512_loadu_pd(&x[i].x);
+        const __m256 d = _mm512_cvtpd_ps(_mm512_maskz_sub_pd(0x77, r, oo));
+        // The low 32 bits of each double: lanes 3 and 7 are the inverse masses.
+        const __m256 w = _mm256_castsi256_ps(_mm512_cvtepi64_epi32(_mm512_castpd_si512(r)));
+        _mm256_storeu_ps(&base[i].x, _mm256_blend_ps(d, w, 0x88));
+    }
+    enter_scalar(x, body_of, origin, base, i, end);
+    _mm256_zeroupper();
+}
+
+PBDEFORM_AVX512 void leave_avx512(P4* x, F4* delta, std::size_t begin, std::size_t end) {
+    std::size_t i = begin;
+    for (; i + 2 <= end; i += 2) {
+        const __m512d r = _mm512_loadu_pd(&x[i].x);
+        _mm512_storeu_pd(&x[i].x, _mm512_mask_add_pd(r, 0x77, r, _mm512_cvtps_pd(_mm256_loadu_ps(&delta[i].x))));
+        _mm256_storeu_ps(&delta[i].x, _mm256_setzero_ps());
+    }
+    leave_scalar(x, delta, i, end);
+    _mm256_zeroupper();
+}
+
+// 8 links per step with AVX2: records loaded 128 bits at a time, links j and j + 4 in one
+// 256-bit register, transposed within its two halves: lane j then holds link j.
+struct Rows4x2 {
+    __m256 x, y, z, w;
 };
 
-__attribute__((target("avx2"))) inline void load4(const P4* x, const std::uint32_t* idx, Rows4& r) {
-    const __m256d r0 = _mm256_load_pd(&x[idx[0]].x), r1 = _mm256_load_pd(&x[idx[1]].x);
-    const __m256d r2 = _mm256_load_pd(&x[idx[2]].x), r3 = _mm256_load_pd(&x[idx[3]].x);
-    const __m256d t0 = _mm256_unpacklo_pd(r0, r1), t1 = _mm256_unpackhi_pd(r0, r1);  // x0 x1 z0 z1, y0 y1 w0 w1
-    const __m256d t2 = _mm256_unpacklo_pd(r2, r3), t3 = _mm256_unpackhi_pd(r2, r3);
-    r.x = _mm256_permute2f128_pd(t0, t2, 0x20), r.y = _mm256_permute2f128_pd(t1, t3, 0x20);
-    r.z = _mm256_permute2f128_pd(t0, t2, 0x31), r.w = _mm256_permute2f128_pd(t1, t3, 0x31);
+__attribute__((target("avx2"))) inline __m256 pair(const F4* p, std::uint32_t lo, std::uint32_t hi) {
+    return _mm256_insertf128_ps(_mm256_castps128_ps256(_mm_load_ps(&p[lo].x)), _mm_load_ps(&p[hi].x), 1);
 }
 
-__attribute__((target("avx2"))) inline void store4(P4* x, const std::uint32_t* idx, const Rows4& r) {
-    const __m256d t0 = _mm256_permute2f128_pd(r.x, r.z, 0x20), t2 = _mm256_permute2f128_pd(r.x, r.z, 0x31);
-    const __m256d t1 = _mm256_permute2f128_pd(r.y, r.w, 0x20), t3 = _mm256_permute2f128_pd(r.y, r.w, 0x31);
-    _mm256_store_pd(&x[idx[0]].x, _mm256_unpacklo_pd(t0, t1));
-    _mm256_store_pd(&x[idx[1]].x, _mm256_unpackhi_pd(t0, t1));
-    _mm256_store_pd(&x[idx[2]].x, _mm256_unpacklo_pd(t2, t3));
-    _mm256_store_pd(&x[idx[3]].x, _mm256_unpackhi_pd(t2, t3));
+__attribute__((target("avx2"))) inline void load8_avx2(const F4* p, const std::uint32_t* i, Rows4x2& r) {
+    const __m256 r0 = pair(p, i[0], i[4]), r1 = pair(p, i[1], i[5]), r2 = pair(p, i[2], i[6]), r3 = pair(p, i[3], i[7]);
+    const __m256 t0 = _mm256_unpacklo_ps(r0, r1), t1 = _mm256_unpackhi_ps(r0, r1);  // x0 x1 y0 y1, z0 z1 w0 w1
+    const __m256 t2 = _mm256_unpacklo_ps(r2, r3), t3 = _mm256_unpackhi_ps(r2, r3);
+    r.x = _mm256_shuffle_ps(t0, t2, 0x44), r.y = _mm256_shuffle_ps(t0, t2, 0xEE);
+    r.z = _mm256_shuffle_ps(t1, t3, 0x44), r.w = _mm256_shuffle_ps(t1, t3, 0xEE);
 }
 
-__attribute__((target("avx2"))) inline __m128 inverse_mass4(__m256d w) {
-    const __m256i even = _mm256_setr_epi32(0, 2, 4, 6, 0, 2, 4, 6);
-    return _mm256_castps256_ps128(_mm256_permutevar8x32_ps(_mm256_castpd_ps(w), even));
+__attribute__((target("avx2"))) inline void store8_avx2(F4* p, const std::uint32_t* i, const Rows4x2& r) {
+    const __m256 t0 = _mm256_unpacklo_ps(r.x, r.y), t1 = _mm256_unpackhi_ps(r.x, r.y);  // x0 y0 x1 y1, x2 y2 x3 y3
+    const __m256 t2 = _mm256_unpacklo_ps(r.z, r.w), t3 = _mm256_unpackhi_ps(r.z, r.w);
+    const __m256 r0 = _mm256_shuffle_ps(t0, t2, 0x44), r1 = _mm256_shuffle_ps(t0, t2, 0xEE);
+    const __m256 r2 = _mm256_shuffle_ps(t1, t3, 0x44), r3 = _mm256_shuffle_ps(t1, t3, 0xEE);
+    _mm_store_ps(&p[i[0]].x, _mm256_castps256_ps128(r0)), _mm_store_ps(&p[i[4]].x, _mm256_extractf128_ps(r0, 1));
+    _mm_store_ps(&p[i[1]].x, _mm256_castps256_ps128(r1)), _mm_store_ps(&p[i[5]].x, _mm256_extractf128_ps(r1, 1));
+    _mm_store_ps(&p[i[2]].x, _mm256_castps256_ps128(r2)), _mm_store_ps(&p[i[6]].x, _mm256_extractf128_ps(r2, 1));
+    _mm_store_ps(&p[i[3]].x, _mm256_castps256_ps128(r3)), _mm_store_ps(&p[i[7]].x, _mm256_extractf128_ps(r3, 1));
 }
 
 template <bool kLambda>
-__attribute__((target("avx2"))) void project_avx2(P4* __restrict x, const std::uint32_t* __restrict ia,
-                                                  const std::uint32_t* __restrict ib, const float* __restrict rest,
-                                                  const float* __restrict alpha, const float* __restrict inv_denom,
-                                                  float* __restrict lambda, float inv_h2, std::size_t begin,
-                                                  std::size_t end) {
-    const __m128 vinv_h2 = _mm_set1_ps(inv_h2), one = _mm_set1_ps(1.0f);
-    const __m128 tiny = _mm_set1_ps(1e-12f), sign = _mm_set1_ps(-0.0f);
+__attribute__((target("avx2"))) void project_avx2(const F4* __restrict base, F4* __restrict delta,
+                                                  const std::uint32_t* __restrict ia, const std::uint32_t* __restrict ib,
+                                                  const float* __restrict rest, const float* __restrict alpha,
+                                                  const float* __restrict inv_denom, float* __restrict lambda,
+                                                  float inv_h2, std::size_t begin, std::size_t end) {
+    const __m256 vinv_h2 = _mm256_set1_ps(inv_h2), one = _mm256_set1_ps(1.0f);
+    const __m256 tiny = _mm256_set1_ps(1e-12f), sign = _mm256_set1_ps(-0.0f);
     std::size_t k = begin;
-    for (; k + 4 <= end; k += 4) {
-        Rows4 p, q;
-        load4(x, ia + k, p), load4(x, ib + k, q);
-        const __m128 pw = inverse_mass4(p.w), qw = inverse_mass4(q.w);
-        const __m128 dx = _mm256_cvtpd_ps(_mm256_sub_pd(p.x, q.x));
-        const __m128 dy = _mm256_cvtpd_ps(_mm256_sub_pd(p.y, q.y));
-        const __m128 dz = _mm256_cvtpd_ps(_mm256_sub_pd(p.z, q.z));
-        const __m128 len = _mm_sqrt_ps(_mm_add_ps(_mm_add_ps(_mm_mul_ps(dx, dx), _mm_mul_ps(dy, dy)), _mm_mul_ps(dz, dz)));
-        const __m128 inv_len = _mm_and_ps(_mm_cmpgt_ps(len, tiny), _mm_div_ps(one, len));
-        __m128 dl = _mm_xor_ps(_mm_sub_ps(len, _mm_loadu_ps(rest + k)), sign);
+    for (; k + 8 <= end; k += 8) {
+        Rows4x2 a, b, p, q;
+        load8_avx2(base, ia + k, a), load8_avx2(base, ib + k, b);
+        load8_avx2(delta, ia + k, p), load8_avx2(delta, ib + k, q);
+        const __m256 dx = _mm256_add_ps(_mm256_sub_ps(a.x, b.x), _mm256_sub_ps(p.x, q.x));
+        const __m256 dy = _mm256_add_ps(_mm256_sub_ps(a.y, b.y), _mm256_sub_ps(p.y, q.y));
+        const __m256 dz = _mm256_add_ps(_mm256_sub_ps(a.z, b.z), _mm256_sub_ps(p.z, q.z));
+        const __m256 len = _mm256_sqrt_ps(
+            _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(dx, dx), _mm256_mul_ps(dy, dy)), _mm256_mul_ps(dz, dz)));
+        const __m256 inv_len = _mm256_and_ps(_mm256_cmp_ps(len, tiny, _CMP_GT_OQ), _mm256_div_ps(one, len));
+        __m256 dl = _mm256_xor_ps(_mm256_sub_ps(len, _mm256_loadu_ps(rest + k)), sign);
         if constexpr (kLambda) {
-            const __m128 at = _mm_mul_ps(_mm_loadu_ps(alpha + k), vinv_h2);
-            dl = _mm_sub_ps(dl, _mm_mul_ps(at, _mm_loadu_ps(lambda + k)));
+            const __m256 at = _mm256_mul_ps(_mm256_loadu_ps(alpha + k), vinv_h2);
+            dl = _mm256_sub_ps(dl, _mm256_mul_ps(at, _mm256_loadu_ps(lambda + k)));
         }
-        dl = _mm_mul_ps(dl, _mm_loadu_ps(inv_denom + k));
-        if constexpr (kLambda) _mm_storeu_ps(lambda + k, _mm_add_ps(_mm_loadu_ps(lambda + k), dl));
-        const __m128 s = _mm_mul_ps(dl, inv_len);
-        const __m128 sp = _mm_mul_ps(s, pw), sq = _mm_mul_ps(s, qw);
-        p.x = _mm256_add_pd(p.x, _mm256_cvtps_pd(_mm_mul_ps(sp, dx)));
-        p.y = _mm256_add_pd(p.y, _mm256_cvtps_pd(_mm_mul_ps(sp, dy)));
-        p.z = _mm256_add_pd(p.z, _mm256_cvtps_pd(_mm_mul_ps(sp, dz)));
-        q.x = _mm256_sub_pd(q.x, _mm256_cvtps_pd(_mm_mul_ps(sq, dx)));
-        q.y = _mm256_sub_pd(q.y, _mm256_cvtps_pd(_mm_mul_ps(sq, dy)));
-        q.z = _mm256_sub_pd(q.z, _mm256_cvtps_pd(_mm_mul_ps(sq, dz)));
-        store4(x, ia + k, p);
-        store4(x, ib + k, q);
+        dl = _mm256_mul_ps(dl, _mm256_loadu_ps(inv_denom + k));
+        if constexpr (kLambda) _mm256_storeu_ps(lambda + k, _mm256_add_ps(_mm256_loadu_ps(lambda + k), dl));
+        const __m256 s = _mm256_mul_ps(dl, inv_len);
+        const __m256 sp = _mm256_mul_ps(s, a.w), sq = _mm256_mul_ps(s, b.w);
+        p.x = _mm256_add_ps(p.x, _mm256_mul_ps(sp, dx));
+        p.y = _mm256_add_ps(p.y, _mm256_mul_ps(sp, dy));
+        p.z = _mm256_add_ps(p.z, _mm256_mul_ps(sp, dz));
+        q.x = _mm256_sub_ps(q.x, _mm256_mul_ps(sq, dx));
+        q.y = _mm256_sub_ps(q.y, _mm256_mul_ps(sq, dy));
+        q.z = _mm256_sub_ps(q.z, _mm256_mul_ps(sq, dz));
+        store8_avx2(delta, ia + k, p);
+        store8_avx2(delta, ib + k, q);
     }
-    project_scalar<kLambda>(x, ia, ib, rest, alpha, inv_denom, lambda, inv_h2, k, end);
-    // GCC emits no vzeroupper for target("avx...") functions: without it the caller's SSE
-    // code runs with the upper register halves dirty, which made every plain loop after a
-    // sweep (contacts, prediction, velocities) about 3x slower on the Zen 5 measured.
+    project_scalar<kLambda>(base, delta, ia, ib, rest, alpha, inv_denom, lambda, inv_h2, k, end);
+    // See project_avx512.
     _mm256_zeroupper();
 }
 
@@ -223,35 +304,62 @@ LinkKernel detect_kernel() { return LinkKernel::scalar; }
 const LinkKernel kBest = detect_kernel();
 
 template <bool kLambda>
-void project(LinkKernel kernel, P4* x, LinkArrays& l, float inv_h2, std::size_t begin, std::size_t end) {
+void project(LinkKernel kernel, const F4* base, F4* delta, LinkArrays& l, float inv_h2, std::size_t begin,
+             std::size_t end) {
     kernel = std::min(kernel, kBest);
 #ifdef PBDEFORM_LINKS_X86
     if (kernel == LinkKernel::avx512)
-        return project_avx512<kLambda>(x, l.a.data(), l.b.data(), l.rest.data(), l.compliance.data(),
+        return project_avx512<kLambda>(base, delta, l.a.data(), l.b.data(), l.rest.data(), l.compliance.data(),
                                        l.inv_denom.data(), l.lambda.data(), inv_h2, begin, end);
     if (kernel == LinkKernel::avx2)
-        return project_avx2<kLambda>(x, l.a.data(), l.b.data(), l.rest.data(), l.compliance.data(),
+        return project_avx2<kLambda>(base, delta, l.a.data(), l.b.data(), l.rest.data(), l.compliance.data(),
                                      l.inv_denom.data(), l.lambda.data(), inv_h2, begin, end);
 #endif
-    project_scalar<kLambda>(x, l.a.data(), l.b.data(), l.rest.data(), l.compliance.data(), l.inv_denom.data(),
-                            l.lambda.data(), inv_h2, begin, end);
+    project_scalar<kLambda>(base, delta, l.a.data(), l.b.data(), l.rest.data(), l.compliance.data(),
+                            l.inv_denom.data(), l.lambda.data(), inv_h2, begin, end);
 }
 
 }  // namespace
 
 LinkKernel best_link_kernel() { return kBest; }
 
-void project_links(P4* x, LinkArrays& l, float inv_h2, std::size_t begin, std::size_t end, bool with_lambda,
-                   LinkKernel kernel) {
+void project_links(const F4* base, F4* delta, LinkArrays& l, float inv_h2, std::size_t begin, std::size_t end,
+                   bool with_lambda, LinkKernel kernel) {
     if (with_lambda)
-        project<true>(kernel, x, l, inv_h2, begin, end);
+        project<true>(kernel, base, delta, l, inv_h2, begin, end);
     else
-        project<false>(kernel, x, l, inv_h2, begin, end);
+        project<false>(kernel, base, delta, l, inv_h2, begin, end);
 }
 
-void project_links(P4* x, LinkArrays& l, float inv_h2, std::size_t begin, std::size_t end, bool with_lambda) {
-    project_links(x, l, inv_h2, begin, end, with_lambda, kBest);
+void project_links(const F4* base, F4* delta, LinkArrays& l, float inv_h2, std::size_t begin, std::size_t end,
+                   bool with_lambda) {
+    project_links(base, delta, l, inv_h2, begin, end, with_lambda, kBest);
 }
+
+// The frame passes have no AVX2 path: they are a few percent of a sweep.
+void enter_link_frame(const P4* x, const std::uint32_t* body_of, const P4* origin, F4* base, std::size_t begin,
+                      std::size_t end, LinkKernel kernel) {
+#ifdef PBDEFORM_LINKS_X86
+    if (std::min(kernel, kBest) == LinkKernel::avx512) return enter_avx512(x, body_of, origin, base, begin, end);
+#endif
+    (void)kernel;
+    enter_scalar(x, body_of, origin, base, begin, end);
+}
+
+void enter_link_frame(const P4* x, const std::uint32_t* body_of, const P4* origin, F4* base, std::size_t begin,
+                      std::size_t end) {
+    enter_link_frame(x, body_of, origin, base, begin, end, kBest);
+}
+
+void leave_link_frame(P4* x, F4* delta, std::size_t begin, std::size_t end, LinkKernel kernel) {
+#ifdef PBDEFORM_LINKS_X86
+    if (std::min(kernel, kBest) == LinkKernel::avx512) return leave_avx512(x, delta, begin, end);
+#endif
+    (void)kernel;
+    leave_scalar(x, delta, begin, end);
+}
+
+void leave_link_frame(P4* x, F4* delta, std::size_t begin, std::size_t end) { leave_link_frame(x, delta, begin, end, kBest); }
 
 void runs_first(const std::uint32_t* a, const std::uint32_t* b, std::size_t begin, std::size_t end,
                 std::vector<std::uint32_t>& order) {

@@ -56,18 +56,38 @@ void prepare_links(const P4* x, LinkArrays& links, float inv_h2);
 void project_plasticity(const P4* x, LinkArrays& links, std::size_t begin, std::size_t end,
                         std::vector<std::uint32_t>& broken);
 
-// Projects links [begin, end) once, Gauss-Seidel. With_lambda keeps the multiplier (needed
-// when a substep sweeps more than once); without it lambda is taken as 0, exact for one sweep.
-// [begin, end) must lie within one colour (no two links share a particle): the vector paths
-// load and store a block of links' particles at once.
-void project_links(P4* x, LinkArrays& links, float inv_h2, std::size_t begin, std::size_t end, bool with_lambda);
+// The sweep's frame. Links are projected in float on F4 records: `base`, each particle's
+// position relative to its body's origin with its inverse mass (read only during the sweep),
+// and `delta`, the correction the sweep has added to it (zero before). A link's vector is
+// (base_a - base_b) + (delta_a - delta_b); its corrections go into delta. The double
+// positions take the deltas once the sweep ends. Why: the kernel then moves 16-byte float
+// records with no double <-> float conversions (about 1.3x faster than on P4 records), and
+// the corrections, small numbers, still add up with float's relative precision (momentum is
+// kept as with double accumulation). The price: a link's length is measured to float
+// precision of its body's size (1e-7 of it), not of its own length.
+//
+// enter_link_frame: base[i] for particles [begin, end), body b's origin being origin[b]
+// (body_of[i] = b). leave_link_frame: x[i] += delta[i], then delta[i] = 0.
+void enter_link_frame(const P4* x, const std::uint32_t* body_of, const P4* origin, F4* base, std::size_t begin,
+                      std::size_t end);
+void leave_link_frame(P4* x, F4* delta, std::size_t begin, std::size_t end);
+
+// Projects links [begin, end) once, Gauss-Seidel, in the link frame. With_lambda keeps the
+// multiplier (needed when a substep sweeps more than once); without it lambda is taken as 0,
+// exact for one sweep. [begin, end) must lie within one colour (no two links share a
+// particle): the vector paths load and store a block of links' particles at once.
+void project_links(const F4* base, F4* delta, LinkArrays& links, float inv_h2, std::size_t begin, std::size_t end,
+                   bool with_lambda);
 
 // The kernel's instruction-set paths. All give bit-identical results (the same IEEE
 // operations in the same order); the best one the CPU supports is used.
 enum class LinkKernel : std::uint8_t { scalar, avx2, avx512 };
 LinkKernel best_link_kernel();
-// The same with the path capped at `kernel` (for the test that the paths agree).
-void project_links(P4* x, LinkArrays& links, float inv_h2, std::size_t begin, std::size_t end, bool with_lambda,
-                   LinkKernel kernel);
+// The same with the path capped at `kernel` (for the tests that the paths agree).
+void project_links(const F4* base, F4* delta, LinkArrays& links, float inv_h2, std::size_t begin, std::size_t end,
+                   bool with_lambda, LinkKernel kernel);
+void enter_link_frame(const P4* x, const std::uint32_t* body_of, const P4* origin, F4* base, std::size_t begin,
+                      std::size_t end, LinkKernel kernel);
+void leave_link_frame(P4* x, F4* delta, std::size_t begin, std::size_t end, LinkKernel kernel);
 
 }  // namespace pbdeform::constraints

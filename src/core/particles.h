@@ -24,4 +24,11 @@ inline void add_xyz(P4& p, Vec3 d) { p.x += d.x; p.y += d.y; p.z += d.z; }
 // a - b in float, exact to float precision however far both are from the origin.
 inline Vec3 diff(const P4& a, const P4& b) { return {float(a.x - b.x), float(a.y - b.y), float(a.z - b.z)}; }
 
+// A 16-byte float record for the link sweep (constraints/links.h): a position relative to its
+// body's origin with the inverse mass, or the correction the sweep has added so far. Half a
+// P4, and no double <-> float conversions in the kernel.
+struct alignas(16) F4 {
+    float x, y, z, w;
+};
+
 }  // namespace pbdeform

@@ -303,9 +303,11 @@ namespace {
 enum Op : std::uint8_t {
     kPredict,        // parallel over particles: position Verlet prediction
     kBeginSubstep,   // serial: rigid bodies' prediction, colour order, contact bookkeeping
+    kEnterLinks,     // parallel over particles: the link frame's positions (constraints/links.h)
     kColour,         // parallel over one colour's links; arg: position in the sweep | kReverse
     kDomains,        // one ticket per link domain, each through all colours; arg: kReverse or 0
     kCross,          // the cross links, one ticket per cut (or one); arg: kReverse or 0
+    kLeaveLinks,     // parallel over particles: the link sweep's corrections into the positions
     kMaterials,      // external: tets and shape matching; arg: 1 for the backward half
     kPairs,          // serial: particle-particle contacts
     kContacts,       // parallel over particles: fixed colliders; arg: iteration
@@ -337,7 +339,7 @@ void World::State::build_schedule(int workers) {
     const std::uint16_t scan_pieces = rigids.size() <= 4 ? particle_pieces : 1;
     rigid_scan_pieces = scan_pieces;
     const bool symmetric = settings.sweep == Sweep::symmetric;
-    const std::size_t per_iteration = colours * (symmetric ? 2 : 1) + 5 + 2 * rigids.size();
+    const std::size_t per_iteration = (colours + 2) * (symmetric ? 2 : 1) + 5 + 2 * rigids.size();
     const std::size_t needed = std::size_t(settings.substeps) * (std::size_t(settings.iterations) * per_iteration + 6);
     if (schedule.capacity() < needed) schedule.reserve(needed);  // only when the world changed
     schedule.clear();
@@ -352,6 +354,8 @@ void World::State::build_schedule(int workers) {
         for (int it = 0; it < settings.iterations; ++it) {
             // Tets and shape matching after the links; a symmetric sweep mirrors the whole pass.
             const auto sweep_links = [&](std::uint32_t direction) {
+                if (links.size() == 0) return;
+                add(kEnterLinks, kConstraints, particle_pieces, sub);
                 if (link_domains == 1) {
                     for (std::size_t c = 0; c < colours; ++c) add(kColour, kConstraints, colour_pieces, sub, std::uint32_t(c) | direction);
                 } else if (direction == 0) {
@@ -361,6 +365,7 @@ void World::State::build_schedule(int workers) {
                     add(kCross, kConstraints, cross_tickets, sub, direction);
                     add(kDomains, kConstraints, link_domains, sub, direction);
                 }
+                add(kLeaveLinks, kConstraints, particle_pieces, sub);
             };
             sweep_links(0);
             if (!materials.empty()) add(kMaterials, kConstraints, 1, sub, 0, true);
@@ -400,7 +405,7 @@ void World::State::sweep_group(std::size_t g, bool backwards, float inv_h2, bool
     for (std::size_t i = 0; i < colours; ++i) {
         const std::uint32_t c = colour_order[backwards ? colours - 1 - i : i];
         // One call: the whole blocks come first, so the kernel's blocks are the same.
-        constraints::project_links(x.data(), links, inv_h2, seg[c], seg[c + 1], with_lambda);
+        constraints::project_links(link_base.data(), link_delta.data(), links, inv_h2, seg[c], seg[c + 1], with_lambda);
     }
 }
 
@@ -447,12 +452,22 @@ void World::State::run_stage(const core::Stage& stage, std::size_t piece, std::s
                 std::swap(colour_order[i - 1], colour_order[splitmix64(rng) % i]);
             colour_order_seeded = substep_counter_seed_key();
         }
+        // The link frame's origins: a middle particle of each body (a lattice's centre), so
+        // positions relative to it stay small.
+        for (std::size_t b = 0; b < bodies.size(); ++b)
+            if (bodies[b].count > 0) body_origin[b] = x[bodies[b].first + bodies[b].count / 2];
         if (with_lambda) std::fill(links.lambda.begin(), links.lambda.end(), 0.0f);
         if (!materials.empty()) materials.begin_substep(settings.seed, substep_counter, symmetric, with_lambda);
         contacts.begin_substep(n);
         rigid_contacts.clear();
         break;
     }
+    case kEnterLinks:
+        constraints::enter_link_frame(x.data(), body_of.data(), body_origin.data(), link_base.data(), pb, pe);
+        break;
+    case kLeaveLinks:
+        constraints::leave_link_frame(x.data(), link_delta.data(), pb, pe);
+        break;
     case kColour: {
         const std::size_t colours = colour_order.size(), i = stage.arg & ~kReverse;
         if (i >= colours) break;  // a colour emptied by breaking links
@@ -464,7 +479,8 @@ void World::State::run_stage(const core::Stage& stage, std::size_t piece, std::s
         const auto part = [&](std::size_t b, std::size_t e) {
             const std::size_t len = e - b;
             const auto cut = [&](std::size_t j) { return j == pieces ? len : (len * j / pieces) & ~std::size_t(7); };
-            constraints::project_links(x.data(), links, inv_h2, b + cut(piece), b + cut(piece + 1), with_lambda);
+            constraints::project_links(link_base.data(), link_delta.data(), links, inv_h2, b + cut(piece),
+                                       b + cut(piece + 1), with_lambda);
         };
         part(segment_begin[c], segment_tail[c]);
         part(segment_tail[c], segment_begin[c + 1]);
@@ -742,12 +758,15 @@ void World::step(float dt) {
     // The whole step as one list of stages (core/schedule.h): one fork per step.
     s.step_h = h;
     if (s.links_prepared_h != h) s.prepare_links(h);
+    // Sized only when particles or bodies were added or removed.
+    s.link_base.resize(s.x.size()), s.link_delta.resize(s.x.size()), s.body_origin.resize(s.bodies.size());
     s.build_schedule(s.exec->workers());
     if (s.step_interrupted) {
         // The last step ended in an exception (the executor's) between stages: clear the
         // scratch its stages hand to each other.
         std::fill(s.velocity_final.begin(), s.velocity_final.end(), std::uint8_t(0));
         std::fill(s.contacts.staged_count.begin(), s.contacts.staged_count.end(), 0u);
+        std::fill(s.link_delta.begin(), s.link_delta.end(), F4{});
     }
     s.step_interrupted = true;
     const auto t0 = std::chrono::steady_clock::now();

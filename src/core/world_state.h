@@ -47,6 +47,10 @@ struct World::State {
     std::uint16_t link_domains = 1;   // 1: no domains, one group, colours cut between workers
     std::uint16_t cross_tickets = 1;  // cross-link groups swept in parallel (one per cut), or 1
     std::size_t link_groups() const { return link_domains == 1 ? 1 : 2 * std::size_t(link_domains) - 1; }
+    // The link sweep's frame (constraints/links.h): positions relative to each body's origin,
+    // the sweep's corrections (zero between sweeps), the origins (set each substep).
+    std::vector<F4> link_base, link_delta;
+    std::vector<P4> body_origin;
     std::vector<std::uint32_t> colour_order;  // scratch for the per-substep shuffle
     std::uint64_t colour_order_seeded = UINT64_MAX;  // which order colour_order holds
     std::uint64_t substep_counter_seed_key() const {
