@@ -50,8 +50,8 @@ TEST(ParticleCollision, StackedCubesRestWithoutInterpenetrating) {
 
 TEST(ParticleCollision, RopeCoiledOnItselfDoesNotPassThroughItself) {
     constexpr float rope_radius = 0.012f;
-    auto drop = [](bool self) {
-        World w({.substeps = 10});
+    auto drop = [](bool self, std::uint64_t seed) {
+        World w({.substeps = 10, .seed = seed});
         BodySettings rope;
         rope.name = "rope";
         for (int i = 0; i < 60; ++i) rope.cage.positions.push_back({0.02f * std::cos(0.5f * float(i)), 0.2f + 0.03f * float(i), 0.02f * std::sin(0.5f * float(i))});
@@ -77,14 +77,18 @@ TEST(ParticleCollision, RopeCoiledOnItselfDoesNotPassThroughItself) {
         }
         return std::pair{landing, resting};
     };
-    const auto [landing, resting] = drop(true);
-    const auto [landing_free, resting_free] = drop(false);
+    const auto [landing_free, resting_free] = drop(false, 0x5eed);
     EXPECT_LT(resting_free, -0.02f) << "the test must pile the rope onto itself";
     // Passing through would bring two centres within one radius (12 mm): the worst moment,
-    // a coil landing at 5 m/s on one already down, reaches 9 mm for one substep; once it
-    // lies still the coils overlap by about 1 mm.
-    EXPECT_GT(landing, -rope_radius) << "self-collision let the rope pass into itself by " << -landing;
-    EXPECT_GT(resting, -0.002f) << "resting coils overlap by " << -resting;
+    // a coil landing at 5 m/s on one already down, reaches 3-7 mm over colour seeds (it
+    // reached 9-17 mm, so 5 seeds in 8 failed, while the pair search's margin was capped at
+    // 4 radii: the default seed had passed by chance); once it lies still the coils overlap
+    // by about 1 mm.
+    for (std::uint64_t seed : {std::uint64_t(0x5eed), std::uint64_t(1), std::uint64_t(7920), std::uint64_t(15839)}) {
+        const auto [landing, resting] = drop(true, seed);
+        EXPECT_GT(landing, -rope_radius) << "self-collision let the rope pass into itself by " << -landing << ", seed " << seed;
+        EXPECT_GT(resting, -0.002f) << "resting coils overlap by " << -resting << ", seed " << seed;
+    }
 }
 
 TEST(ParticleCollision, PileOfFiftyBodiesSettles) {

@@ -322,6 +322,8 @@ enum Op : std::uint8_t {
 };
 enum Phase : std::uint8_t { kIntegrate, kConstraints, kCollision };
 constexpr std::uint32_t kReverse = 1u << 31, kFirstIteration = 1u << 30;
+// kContacts: take the link sweep's corrections first (its kLeaveLinks, in the same pieces).
+constexpr std::uint32_t kLeaveLinksFirst = 1u << 29;
 
 
 }  // namespace
@@ -355,7 +357,8 @@ void World::State::build_schedule(int workers) {
             // Tets and shape matching after the links; a symmetric sweep mirrors the whole pass.
             const auto sweep_links = [&](std::uint32_t direction) {
                 if (links.size() == 0) return;
-                add(kEnterLinks, kConstraints, particle_pieces, sub);
+                // The substep's first sweep finds the frame's positions made by the prediction.
+                if (it > 0 || direction != 0) add(kEnterLinks, kConstraints, particle_pieces, sub);
                 if (link_domains == 1) {
                     for (std::size_t c = 0; c < colours; ++c) add(kColour, kConstraints, colour_pieces, sub, std::uint32_t(c) | direction);
                 } else if (direction == 0) {
@@ -374,7 +377,11 @@ void World::State::build_schedule(int workers) {
                 sweep_links(kReverse);
             }
             if (any_pairs) add(kPairs, kCollision, 1, sub);
-            if (!fixed.empty()) add(kContacts, kCollision, particle_pieces, sub, std::uint32_t(it));
+            if (!fixed.empty()) {
+                std::uint32_t arg = std::uint32_t(it);
+                if (!schedule.empty() && schedule.back().op == kLeaveLinks) schedule.pop_back(), arg |= kLeaveLinksFirst;
+                add(kContacts, kCollision, particle_pieces, sub, arg);
+            }
             // Each rigid body's candidates scanned in parallel right before its (serial,
             // two-way) solve; with many bodies the hand-overs would cost more than the scans.
             for (std::size_t r = 0; r < rigids.size(); ++r) {
@@ -399,6 +406,22 @@ void World::State::predict(std::size_t begin, std::size_t end) {
     core::predict(x.data(), x_prev.data(), v.data(), settings.gravity * step_h, double(step_h), begin, end);
 }
 
+void World::State::set_link_origins() {
+    // A middle particle of each body (a lattice's centre), so positions relative to it stay
+    // small. Any point near the body would do; this one is the same for any thread count.
+    for (std::size_t b = 0; b < bodies.size(); ++b)
+        if (bodies[b].count > 0) body_origin[b] = x[bodies[b].first + bodies[b].count / 2];
+}
+
+void World::State::predict_and_enter(std::size_t begin, std::size_t end) {
+    // In blocks that stay in L1 between the two loops.
+    for (std::size_t b = begin; b < end; b += 256) {
+        const std::size_t e = std::min(b + 256, end);
+        predict(b, e);
+        if (links.size() > 0) constraints::enter_link_frame(x.data(), body_of.data(), body_origin.data(), link_base.data(), b, e);
+    }
+}
+
 void World::State::sweep_group(std::size_t g, bool backwards, float inv_h2, bool with_lambda) {
     const std::size_t colours = colour_order.size();
     const std::uint32_t* seg = segment_begin.data() + g * colours;
@@ -420,7 +443,7 @@ void World::State::run_stage(const core::Stage& stage, std::size_t piece, std::s
     const collision::ParticleMaterial mat{radius.data(), body_of.data(), body_friction.data(), body_restitution.data()};
     switch (Op(stage.op)) {
     case kPredict:
-        predict(pb, pe);
+        predict_and_enter(pb, pe);
         break;
     case kBeginSubstep: {
         for (auto& b : rigids) {
@@ -452,10 +475,6 @@ void World::State::run_stage(const core::Stage& stage, std::size_t piece, std::s
                 std::swap(colour_order[i - 1], colour_order[splitmix64(rng) % i]);
             colour_order_seeded = substep_counter_seed_key();
         }
-        // The link frame's origins: a middle particle of each body (a lattice's centre), so
-        // positions relative to it stay small.
-        for (std::size_t b = 0; b < bodies.size(); ++b)
-            if (bodies[b].count > 0) body_origin[b] = x[bodies[b].first + bodies[b].count / 2];
         if (with_lambda) std::fill(links.lambda.begin(), links.lambda.end(), 0.0f);
         if (!materials.empty()) materials.begin_substep(settings.seed, substep_counter, symmetric, with_lambda);
         contacts.begin_substep(n);
@@ -503,7 +522,9 @@ void World::State::run_stage(const core::Stage& stage, std::size_t piece, std::s
         pairs.solve(x.data(), x_prev.data(), radius.data(), mat);
         break;
     case kContacts:
-        collision::solve_contacts(x.data(), x_prev.data(), v.data(), mat, fixed, pb, pe, contacts, piece, stage.arg == 0);
+        if (stage.arg & kLeaveLinksFirst) constraints::leave_link_frame(x.data(), link_delta.data(), pb, pe);
+        collision::solve_contacts(x.data(), x_prev.data(), v.data(), mat, fixed, pb, pe, contacts, piece,
+                                  (stage.arg & ~kLeaveLinksFirst) == 0);
         break;
     case kRigidScan:
         rigid_scratch.staged_count[piece] =
@@ -569,6 +590,7 @@ void World::State::run_stage(const core::Stage& stage, std::size_t piece, std::s
         for (auto& b : rigids) collision::update_velocity(b, h);
         collision::contact_velocities(v.data(), contacts, h, g);
         collision::rigid_contact_velocities(rigids, v.data(), x.data(), rigid_contacts, h, g);
+        set_link_origins();  // for the next substep's prediction, which enters the link frame
         ++substep_counter;
         break;
     }
@@ -578,7 +600,7 @@ void World::State::run_stage(const core::Stage& stage, std::size_t piece, std::s
         for (std::size_t b = pb; b < pe; b += 256) {
             const std::size_t e = std::min(b + 256, pe);
             velocities_from_positions(b, e);
-            if (stage.op == kVelocitiesPredict) predict(b, e);
+            if (stage.op == kVelocitiesPredict) predict_and_enter(b, e);
         }
         break;
     }
@@ -746,11 +768,14 @@ void World::step(float dt) {
     }
     if (s.any_pairs) {
         // Candidate pairs for the whole step, with a margin for how far particles can close
-        // in during it (capped: faster particles than that may pass each other).
+        // in during it (capped: faster particles than that may pass each other). The cap is 8
+        // radii: at 4, a rope's coil landing at 5 m/s on another (8 cm a frame) found its
+        // pairs a frame late and sank 9-17 mm into it, depending on the colour seed; at 8,
+        // 3-7 mm.
         float vmax = 0;
         for (const Vec3& u : s.v) vmax = std::max(vmax, length2(u));
         float margin = std::sqrt(vmax) * dt + 0.5f * length(s.settings.gravity) * dt * dt;
-        margin = std::min(margin, 4 * std::max(s.min_radius, 1e-3f));
+        margin = std::min(margin, 8 * std::max(s.min_radius, 1e-3f));
         collision::PairFilter f{s.body_of.data(), s.body_self_collide.data(), s.body_collide.data(),
                                 s.adj_begin.data(), s.adj.data(), s.rest_position.data()};
         s.pairs.find(s.x.data(), s.radius.data(), s.x.size(), f, margin);
@@ -760,6 +785,7 @@ void World::step(float dt) {
     if (s.links_prepared_h != h) s.prepare_links(h);
     // Sized only when particles or bodies were added or removed.
     s.link_base.resize(s.x.size()), s.link_delta.resize(s.x.size()), s.body_origin.resize(s.bodies.size());
+    s.set_link_origins();
     s.build_schedule(s.exec->workers());
     if (s.step_interrupted) {
         // The last step ended in an exception (the executor's) between stages: clear the

@@ -51,6 +51,9 @@ struct World::State {
     // the sweep's corrections (zero between sweeps), the origins (set each substep).
     std::vector<F4> link_base, link_delta;
     std::vector<P4> body_origin;
+    void set_link_origins();
+    // Particles [begin, end): the prediction, then their link-frame positions.
+    void predict_and_enter(std::size_t begin, std::size_t end);
     std::vector<std::uint32_t> colour_order;  // scratch for the per-substep shuffle
     std::uint64_t colour_order_seeded = UINT64_MAX;  // which order colour_order holds
     std::uint64_t substep_counter_seed_key() const {
