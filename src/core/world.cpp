@@ -406,6 +406,17 @@ void World::State::predict(std::size_t begin, std::size_t end) {
     core::predict(x.data(), x_prev.data(), v.data(), settings.gravity * step_h, double(step_h), begin, end);
 }
 
+void World::State::size_link_frame() {
+    // Sized only when particles or bodies were added or removed; the deltas start zero.
+    const std::size_t n = x.size();
+    const std::size_t at = n + (128 + 256 - n % 256) % 256;  // at * 16 bytes = 2 KB mod 4 KB
+    if (link_delta_at != at || link_frame.size() != at + n) {
+        link_delta_at = at;
+        link_frame.assign(at + n, F4{});
+    }
+    body_origin.resize(bodies.size());
+}
+
 void World::State::set_link_origins() {
     // A middle particle of each body (a lattice's centre), so positions relative to it stay
     // small. Any point near the body would do; this one is the same for any thread count.
@@ -418,7 +429,7 @@ void World::State::predict_and_enter(std::size_t begin, std::size_t end) {
     for (std::size_t b = begin; b < end; b += 256) {
         const std::size_t e = std::min(b + 256, end);
         predict(b, e);
-        if (links.size() > 0) constraints::enter_link_frame(x.data(), body_of.data(), body_origin.data(), link_base.data(), b, e);
+        if (links.size() > 0) constraints::enter_link_frame(x.data(), body_of.data(), body_origin.data(), link_base(), b, e);
     }
 }
 
@@ -428,7 +439,7 @@ void World::State::sweep_group(std::size_t g, bool backwards, float inv_h2, bool
     for (std::size_t i = 0; i < colours; ++i) {
         const std::uint32_t c = colour_order[backwards ? colours - 1 - i : i];
         // One call: the whole blocks come first, so the kernel's blocks are the same.
-        constraints::project_links(link_base.data(), link_delta.data(), links, inv_h2, seg[c], seg[c + 1], with_lambda);
+        constraints::project_links(link_base(), link_delta(), links, inv_h2, seg[c], seg[c + 1], with_lambda);
     }
 }
 
@@ -482,10 +493,10 @@ void World::State::run_stage(const core::Stage& stage, std::size_t piece, std::s
         break;
     }
     case kEnterLinks:
-        constraints::enter_link_frame(x.data(), body_of.data(), body_origin.data(), link_base.data(), pb, pe);
+        constraints::enter_link_frame(x.data(), body_of.data(), body_origin.data(), link_base(), pb, pe);
         break;
     case kLeaveLinks:
-        constraints::leave_link_frame(x.data(), link_delta.data(), pb, pe);
+        constraints::leave_link_frame(x.data(), link_delta(), pb, pe);
         break;
     case kColour: {
         const std::size_t colours = colour_order.size(), i = stage.arg & ~kReverse;
@@ -498,7 +509,7 @@ void World::State::run_stage(const core::Stage& stage, std::size_t piece, std::s
         const auto part = [&](std::size_t b, std::size_t e) {
             const std::size_t len = e - b;
             const auto cut = [&](std::size_t j) { return j == pieces ? len : (len * j / pieces) & ~std::size_t(7); };
-            constraints::project_links(link_base.data(), link_delta.data(), links, inv_h2, b + cut(piece),
+            constraints::project_links(link_base(), link_delta(), links, inv_h2, b + cut(piece),
                                        b + cut(piece + 1), with_lambda);
         };
         part(segment_begin[c], segment_tail[c]);
@@ -522,7 +533,7 @@ void World::State::run_stage(const core::Stage& stage, std::size_t piece, std::s
         pairs.solve(x.data(), x_prev.data(), radius.data(), mat);
         break;
     case kContacts:
-        if (stage.arg & kLeaveLinksFirst) constraints::leave_link_frame(x.data(), link_delta.data(), pb, pe);
+        if (stage.arg & kLeaveLinksFirst) constraints::leave_link_frame(x.data(), link_delta(), pb, pe);
         collision::solve_contacts(x.data(), x_prev.data(), v.data(), mat, fixed, pb, pe, contacts, piece,
                                   (stage.arg & ~kLeaveLinksFirst) == 0);
         break;
@@ -784,7 +795,7 @@ void World::step(float dt) {
     s.step_h = h;
     if (s.links_prepared_h != h) s.prepare_links(h);
     // Sized only when particles or bodies were added or removed.
-    s.link_base.resize(s.x.size()), s.link_delta.resize(s.x.size()), s.body_origin.resize(s.bodies.size());
+    s.size_link_frame();
     s.set_link_origins();
     s.build_schedule(s.exec->workers());
     if (s.step_interrupted) {
@@ -792,7 +803,7 @@ void World::step(float dt) {
         // scratch its stages hand to each other.
         std::fill(s.velocity_final.begin(), s.velocity_final.end(), std::uint8_t(0));
         std::fill(s.contacts.staged_count.begin(), s.contacts.staged_count.end(), 0u);
-        std::fill(s.link_delta.begin(), s.link_delta.end(), F4{});
+        std::fill(s.link_frame.begin(), s.link_frame.end(), F4{});
     }
     s.step_interrupted = true;
     const auto t0 = std::chrono::steady_clock::now();
