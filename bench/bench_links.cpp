@@ -72,14 +72,15 @@ void BM_LinkSweep(benchmark::State& state) {
     const std::size_t n = s.x.size();
     std::vector<std::uint32_t> body_of(n, 0);
     const std::vector<P4> origin{s.x[n / 2]};
-    std::vector<F4> base(n), delta(n);
+    std::vector<F4> frame(constraints::link_frame_delta_at(n) + n);  // as the World lays it out
+    F4 *base = frame.data(), *delta = frame.data() + constraints::link_frame_delta_at(n);
     // A sweep as the World runs it: into the link frame, every colour, back.
     for (auto _ : state) {
-        constraints::enter_link_frame(s.x.data(), body_of.data(), origin.data(), base.data(), 0, n, kernel);
+        constraints::enter_link_frame(s.x.data(), body_of.data(), origin.data(), base, 0, n, kernel);
         for (std::size_t c = 0; c + 1 < s.colour_begin.size(); ++c)
-            constraints::project_links(base.data(), delta.data(), s.links, 3.6e5f, s.colour_begin[c],
+            constraints::project_links(base, delta, s.links, 3.6e5f, s.colour_begin[c],
                                        s.colour_begin[c + 1], false, kernel);
-        constraints::leave_link_frame(s.x.data(), delta.data(), 0, n, kernel);
+        constraints::leave_link_frame(s.x.data(), delta, 0, n, kernel);
     }
     benchmark::DoNotOptimize(s.x.data());
     state.counters["ns_per_link"] = benchmark::Counter(double(state.iterations()) * double(s.links.size()) * 1e-9,

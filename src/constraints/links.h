@@ -72,6 +72,12 @@ void enter_link_frame(const P4* x, const std::uint32_t* body_of, const P4* origi
                       std::size_t end);
 void leave_link_frame(P4* x, F4* delta, std::size_t begin, std::size_t end);
 
+// Where the deltas of n particles start when bases and deltas share one buffer: 2 KB (mod
+// 4 KB) after the bases. Two arrays whose size is a multiple of 4 KB (cube-24's 216 KB) start
+// at the same offset in a page, and each delta store then falsely aliased the base load
+// beside it: 1.1-1.5x slower, depending on where the allocator put them.
+inline std::size_t link_frame_delta_at(std::size_t n) { return n + (128 + 256 - n % 256) % 256; }
+
 // Projects links [begin, end) once, Gauss-Seidel, in the link frame. With_lambda keeps the
 // multiplier (needed when a substep sweeps more than once); without it lambda is taken as 0,
 // exact for one sweep. [begin, end) must lie within one colour (no two links share a

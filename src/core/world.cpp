@@ -409,7 +409,7 @@ void World::State::predict(std::size_t begin, std::size_t end) {
 void World::State::size_link_frame() {
     // Sized only when particles or bodies were added or removed; the deltas start zero.
     const std::size_t n = x.size();
-    const std::size_t at = n + (128 + 256 - n % 256) % 256;  // at * 16 bytes = 2 KB mod 4 KB
+    const std::size_t at = constraints::link_frame_delta_at(n);
     if (link_delta_at != at || link_frame.size() != at + n) {
         link_delta_at = at;
         link_frame.assign(at + n, F4{});

@@ -49,10 +49,7 @@ struct World::State {
     std::size_t link_groups() const { return link_domains == 1 ? 1 : 2 * std::size_t(link_domains) - 1; }
     // The link sweep's frame (constraints/links.h): positions relative to each body's origin,
     // the sweep's corrections (zero between sweeps), the origins (set each substep).
-    // Both in one buffer, the deltas half a 4 KB page (mod 4 KB) after the bases: two
-    // separate arrays of a size that is a multiple of 4 KB (cube-24's) start at the same
-    // offset in a page, and every store of a delta then falsely aliased the load of the
-    // base beside it.
+    // Both in one buffer (constraints::link_frame_delta_at).
     std::vector<F4> link_frame;
     std::size_t link_delta_at = 0;
     F4* link_base() { return link_frame.data(); }
