@@ -128,6 +128,39 @@ PBDEFORM_AVX512 inline bool is_run(const std::uint32_t* ia, const std::uint32_t*
     return m == 0xFF;
 }
 
+// Eight links' records as stored: links 0-3 in r0, 4-7 in r1, x y z w each.
+struct Records8 {
+    __m512 r0, r1;
+};
+
+PBDEFORM_AVX512 inline void load_records(const F4* p, const std::uint32_t* idx, bool run, Records8& r) {
+    if (run) {
+        const float* f = &p[idx[0]].x;
+        r.r0 = _mm512_loadu_ps(f), r.r1 = _mm512_loadu_ps(f + 16);
+    } else {
+        r.r0 = load4(p, idx), r.r1 = load4(p, idx + 4);
+    }
+}
+
+PBDEFORM_AVX512 inline void store_records(F4* p, const std::uint32_t* idx, bool run, const Records8& r) {
+    if (run) {
+        float* f = &p[idx[0]].x;
+        _mm512_storeu_ps(f, r.r0), _mm512_storeu_ps(f + 16, r.r1);
+        return;
+    }
+    _mm_store_ps(&p[idx[0]].x, _mm512_castps512_ps128(r.r0));
+    _mm_store_ps(&p[idx[1]].x, _mm512_extractf32x4_ps(r.r0, 1));
+    _mm_store_ps(&p[idx[2]].x, _mm512_extractf32x4_ps(r.r0, 2));
+    _mm_store_ps(&p[idx[3]].x, _mm512_extractf32x4_ps(r.r0, 3));
+    _mm_store_ps(&p[idx[4]].x, _mm512_castps512_ps128(r.r1));
+    _mm_store_ps(&p[idx[5]].x, _mm512_extractf32x4_ps(r.r1, 1));
+    _mm_store_ps(&p[idx[6]].x, _mm512_extractf32x4_ps(r.r1, 2));
+    _mm_store_ps(&p[idx[7]].x, _mm512_extractf32x4_ps(r.r1, 3));
+}
+
+// The vectors and their squared lengths stay in record form (x y z 0 per link); only the
+// per-link scalars (length, step, inverse masses) go to 8 lanes and back: about half the
+// shuffles of transposing every record into x, y, z lanes.
 template <bool kLambda>
 PBDEFORM_AVX512 void project_avx512(const F4* __restrict base, F4* __restrict delta, const std::uint32_t* __restrict ia,
                                     const std::uint32_t* __restrict ib, const float* __restrict rest,
@@ -135,22 +168,25 @@ PBDEFORM_AVX512 void project_avx512(const F4* __restrict base, F4* __restrict de
                                     float* __restrict lambda, float inv_h2, std::size_t begin, std::size_t end) {
     const __m256 vinv_h2 = _mm256_set1_ps(inv_h2), one = _mm256_set1_ps(1.0f);
     const __m256 tiny = _mm256_set1_ps(1e-12f), sign = _mm256_set1_ps(-0.0f);
+    const __mmask16 xyz = 0x7777;
+    const __m512i pick_x = _mm512_setr_epi32(0, 4, 8, 12, 16, 20, 24, 28, 0, 0, 0, 0, 0, 0, 0, 0);
+    const __m512i pick_w = _mm512_setr_epi32(3, 7, 11, 15, 19, 23, 27, 31, 0, 0, 0, 0, 0, 0, 0, 0);
+    const __m512i spread0 = _mm512_setr_epi32(0, 0, 0, 0, 1, 1, 1, 1, 2, 2, 2, 2, 3, 3, 3, 3);
+    const __m512i spread1 = _mm512_setr_epi32(4, 4, 4, 4, 5, 5, 5, 5, 6, 6, 6, 6, 7, 7, 7, 7);
     std::size_t k = begin;
     for (; k + 8 <= end; k += 8) {
-        Lanes8 a, b, p, q;  // a, b: the ends' base records; p, q: their deltas
+        Records8 a, b, p, q;  // a, b: the ends' base records; p, q: their deltas
         const bool run = is_run(ia + k, ib + k);
-        if (run) {
-            load8_run(base + ia[k], a), load8_run(base + ib[k], b);
-            load8_run(delta + ia[k], p), load8_run(delta + ib[k], q);
-        } else {
-            load8(base, ia + k, a), load8(base, ib + k, b);
-            load8(delta, ia + k, p), load8(delta, ib + k, q);
-        }
-        const __m256 dx = _mm256_add_ps(_mm256_sub_ps(a.x, b.x), _mm256_sub_ps(p.x, q.x));
-        const __m256 dy = _mm256_add_ps(_mm256_sub_ps(a.y, b.y), _mm256_sub_ps(p.y, q.y));
-        const __m256 dz = _mm256_add_ps(_mm256_sub_ps(a.z, b.z), _mm256_sub_ps(p.z, q.z));
-        const __m256 len = _mm256_sqrt_ps(
-            _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(dx, dx), _mm256_mul_ps(dy, dy)), _mm256_mul_ps(dz, dz)));
+        load_records(base, ia + k, run, a), load_records(base, ib + k, run, b);
+        load_records(delta, ia + k, run, p), load_records(delta, ib + k, run, q);
+        // d = (a - b) + (p - q), its w lane 0.
+        const __m512 d0 = _mm512_add_ps(_mm512_maskz_sub_ps(xyz, a.r0, b.r0), _mm512_maskz_sub_ps(xyz, p.r0, q.r0));
+        const __m512 d1 = _mm512_add_ps(_mm512_maskz_sub_ps(xyz, a.r1, b.r1), _mm512_maskz_sub_ps(xyz, p.r1, q.r1));
+        // (x^2 + y^2) + (z^2 + 0) in every float of a record: the scalar path's sum.
+        const __m512 s0 = _mm512_mul_ps(d0, d0), s1 = _mm512_mul_ps(d1, d1);
+        const __m512 t0 = _mm512_add_ps(s0, _mm512_permute_ps(s0, 0xB1)), t1 = _mm512_add_ps(s1, _mm512_permute_ps(s1, 0xB1));
+        const __m512 u0 = _mm512_add_ps(t0, _mm512_permute_ps(t0, 0x4E)), u1 = _mm512_add_ps(t1, _mm512_permute_ps(t1, 0x4E));
+        const __m256 len = _mm256_sqrt_ps(_mm512_castps512_ps256(_mm512_permutex2var_ps(u0, pick_x, u1)));
         const __m256 inv_len = _mm256_and_ps(_mm256_cmp_ps(len, tiny, _CMP_GT_OQ), _mm256_div_ps(one, len));
         __m256 dl = _mm256_xor_ps(_mm256_sub_ps(len, _mm256_loadu_ps(rest + k)), sign);
         if constexpr (kLambda) {
@@ -160,19 +196,15 @@ PBDEFORM_AVX512 void project_avx512(const F4* __restrict base, F4* __restrict de
         dl = _mm256_mul_ps(dl, _mm256_loadu_ps(inv_denom + k));
         if constexpr (kLambda) _mm256_storeu_ps(lambda + k, _mm256_add_ps(_mm256_loadu_ps(lambda + k), dl));
         const __m256 s = _mm256_mul_ps(dl, inv_len);
-        const __m256 sp = _mm256_mul_ps(s, a.w), sq = _mm256_mul_ps(s, b.w);
-        p.x = _mm256_add_ps(p.x, _mm256_mul_ps(sp, dx));
-        p.y = _mm256_add_ps(p.y, _mm256_mul_ps(sp, dy));
-        p.z = _mm256_add_ps(p.z, _mm256_mul_ps(sp, dz));
-        q.x = _mm256_sub_ps(q.x, _mm256_mul_ps(sq, dx));
-        q.y = _mm256_sub_ps(q.y, _mm256_mul_ps(sq, dy));
-        q.z = _mm256_sub_ps(q.z, _mm256_mul_ps(sq, dz));
-        if (run) {
-            store8_run(delta + ia[k], p), store8_run(delta + ib[k], q);
-        } else {
-            store8(delta, ia + k, p);
-            store8(delta, ib + k, q);
-        }
+        const __m256 wa = _mm512_castps512_ps256(_mm512_permutex2var_ps(a.r0, pick_w, a.r1));
+        const __m256 wb = _mm512_castps512_ps256(_mm512_permutex2var_ps(b.r0, pick_w, b.r1));
+        const __m512 sp = _mm512_castps256_ps512(_mm256_mul_ps(s, wa)), sq = _mm512_castps256_ps512(_mm256_mul_ps(s, wb));
+        p.r0 = _mm512_mask_add_ps(p.r0, xyz, p.r0, _mm512_mul_ps(_mm512_permutexvar_ps(spread0, sp), d0));
+        p.r1 = _mm512_mask_add_ps(p.r1, xyz, p.r1, _mm512_mul_ps(_mm512_permutexvar_ps(spread1, sp), d1));
+        q.r0 = _mm512_mask_sub_ps(q.r0, xyz, q.r0, _mm512_mul_ps(_mm512_permutexvar_ps(spread0, sq), d0));
+        q.r1 = _mm512_mask_sub_ps(q.r1, xyz, q.r1, _mm512_mul_ps(_mm512_permutexvar_ps(spread1, sq), d1));
+        store_records(delta, ia + k, run, p);
+        store_records(delta, ib + k, run, q);
     }
     project_scalar<kLambda>(base, delta, ia, ib, rest, alpha, inv_denom, lambda, inv_h2, k, end);
     // GCC emits no vzeroupper for target("avx...") functions: without it the caller's SSE
