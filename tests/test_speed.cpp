@@ -14,6 +14,7 @@
 
 #include "alloc_counter.h"
 #include "collision/contacts.h"
+#include "collision/rigid.h"
 #include "core/integrate.h"
 #include "core/schedule.h"
 #include "constraints/links.h"
@@ -135,6 +136,35 @@ TEST(PlaneCandidates, VectorPathListsTheSameParticles) {
             if (e - b > 100) {
                 EXPECT_GT(n_port, 0u);
             }
+        }
+    }
+}
+
+// The rigid-body candidate scan: the AVX-512 path lists exactly the particles the portable
+// loop does (particles on both sides of each face of the swept bounds, a NaN, tails).
+TEST(RigidCandidates, VectorPathListsTheSameParticles) {
+    std::mt19937 rng(4);
+    std::uniform_real_distribution<float> u(-1, 1);
+    std::vector<P4> x(1003);
+    std::vector<float> radius(x.size());
+    for (std::size_t i = 0; i < x.size(); ++i) {
+        x[i] = {3 + u(rng), u(rng), u(rng), i % 9 == 0 ? 0.0f : 10.0f, 0};
+        radius[i] = 0.05f + 0.05f * u(rng);
+    }
+    x[17].z = std::numeric_limits<double>::quiet_NaN();
+    collision::Rigid ball = collision::make_rigid(
+        {.shape = Sphere{{3.2f, 0.1f, -0.2f}, 0.4f}, .motion = Motion::dynamic, .mass = 1, .velocity = {5, 0, 0}});
+    ball.active = true;
+    collision::predict(ball, {0, 0, 0}, 0.05f);  // swept 0.25 m along x
+    for (auto [b, e] : {std::pair<std::size_t, std::size_t>{0, x.size()}, {3, 998}, {5, 12}}) {
+        std::vector<std::uint32_t> simd(x.size()), portable(x.size());
+        const std::uint32_t n_simd = collision::rigid_candidates(x.data(), radius.data(), ball, b, e, simd.data(), true);
+        const std::uint32_t n_port = collision::rigid_candidates(x.data(), radius.data(), ball, b, e, portable.data(), false);
+        ASSERT_EQ(n_simd, n_port);
+        EXPECT_TRUE(std::equal(simd.begin(), simd.begin() + n_simd, portable.begin()));
+        if (e - b > 100) {
+            EXPECT_GT(n_port, 20u);
+            EXPECT_LT(n_port, e - b - 100);
         }
     }
 }

@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include "core/p4_simd.h"
+
 namespace pbdeform::collision {
 
 namespace {
@@ -224,11 +226,10 @@ void solve_rigid_fixed(Rigid& b, std::uint32_t index, const std::vector<Collider
     }
 }
 
-std::uint32_t rigid_candidates(const P4* x, const float* radius, const Rigid& b, std::size_t begin, std::size_t end,
-                               std::uint32_t* out) {
-    if (!b.active) return 0;
-    const Vec3 travel{float(b.px - b.ppx), float(b.py - b.ppy), float(b.pz - b.ppz)};
-    const Vec3 lo = vmin(b.shape.bounds_min, b.shape.bounds_min - travel), hi = vmax(b.shape.bounds_max, b.shape.bounds_max - travel);
+namespace {
+
+std::uint32_t candidates_portable(const P4* x, const float* radius, Vec3 lo, Vec3 hi, std::size_t begin, std::size_t end,
+                                  std::uint32_t* out) {
     std::uint32_t n = 0;
     for (std::size_t i = begin; i < end; ++i) {
         const float r = radius[i];
@@ -237,6 +238,47 @@ std::uint32_t rigid_candidates(const P4* x, const float* radius, const Rigid& b,
         out[n++] = std::uint32_t(i);
     }
     return n;
+}
+
+#ifdef PBDEFORM_P4_SIMD
+// The same tests, 8 records at a time, in double as above (the float radius and bounds
+// widened first): the same particles, NaN ones included.
+__attribute__((target("avx512f,avx512vl,avx512dq"))) std::uint32_t candidates_avx512(
+    const P4* x, const float* radius, Vec3 lo, Vec3 hi, std::size_t begin, std::size_t end, std::uint32_t* out) {
+    const __m512d lx = _mm512_set1_pd(lo.x), ly = _mm512_set1_pd(lo.y), lz = _mm512_set1_pd(lo.z);
+    const __m512d hx = _mm512_set1_pd(hi.x), hy = _mm512_set1_pd(hi.y), hz = _mm512_set1_pd(hi.z);
+    const __m256i lanes = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+    std::uint32_t n = 0;
+    std::size_t i = begin;
+    for (; i + 8 <= end; i += 8) {
+        simd::Rows8 p;
+        simd::load8_run(x + i, p);
+        const __m512d r = _mm512_cvtps_pd(_mm256_loadu_ps(radius + i));
+        const __mmask8 out_of_reach =
+            _mm512_cmp_pd_mask(_mm512_add_pd(p.x, r), lx, _CMP_LT_OQ) | _mm512_cmp_pd_mask(_mm512_sub_pd(p.x, r), hx, _CMP_GT_OQ) |
+            _mm512_cmp_pd_mask(_mm512_add_pd(p.y, r), ly, _CMP_LT_OQ) | _mm512_cmp_pd_mask(_mm512_sub_pd(p.y, r), hy, _CMP_GT_OQ) |
+            _mm512_cmp_pd_mask(_mm512_add_pd(p.z, r), lz, _CMP_LT_OQ) | _mm512_cmp_pd_mask(_mm512_sub_pd(p.z, r), hz, _CMP_GT_OQ);
+        const __mmask8 keep = __mmask8(~out_of_reach);
+        _mm256_mask_compressstoreu_epi32(out + n, keep, _mm256_add_epi32(_mm256_set1_epi32(int(i)), lanes));
+        n += std::uint32_t(__builtin_popcount(keep));
+    }
+    _mm256_zeroupper();  // GCC emits none for target functions (constraints/links.cpp)
+    return n + candidates_portable(x, radius, lo, hi, i, end, out + n);
+}
+#endif
+
+}  // namespace
+
+std::uint32_t rigid_candidates(const P4* x, const float* radius, const Rigid& b, std::size_t begin, std::size_t end,
+                               std::uint32_t* out, bool simd_path) {
+    if (!b.active) return 0;
+    const Vec3 travel{float(b.px - b.ppx), float(b.py - b.ppy), float(b.pz - b.ppz)};
+    const Vec3 lo = vmin(b.shape.bounds_min, b.shape.bounds_min - travel), hi = vmax(b.shape.bounds_max, b.shape.bounds_max - travel);
+#ifdef PBDEFORM_P4_SIMD
+    if (simd_path && simd::has_avx512()) return candidates_avx512(x, radius, lo, hi, begin, end, out);
+#endif
+    (void)simd_path;
+    return candidates_portable(x, radius, lo, hi, begin, end, out);
 }
 
 void solve_particles_rigid(P4* x, const P4* x_prev, const Vec3* v, const ParticleMaterial& mat, Rigid& b,

@@ -221,9 +221,10 @@ PBDEFORM_AVX512 void enter_avx512(const P4* x, const std::uint32_t* body_of, con
     std::size_t i = begin;
     std::uint32_t body = UINT32_MAX;
     __m512d oo = _mm512_setzero_pd();  // the origin of `body`, twice
-    for (; i + 2 <= end; i += 2) {
-        if (body_of[i] != body_of[i + 1]) {
-            enter_scalar(x, body_of, origin, base, i, i + 2);
+    for (; i + 8 <= end; i += 8) {
+        // Bodies are index ranges: one body when the block's ends agree.
+        if (body_of[i] != body_of[i + 7]) {
+            enter_scalar(x, body_of, origin, base, i, i + 8);
             continue;
         }
         if (body_of[i] != body) {
@@ -231,11 +232,13 @@ PBDEFORM_AVX512 void enter_avx512(const P4* x, const std::uint32_t* body_of, con
             const P4& o = origin[body];
             oo = _mm512_setr_pd(o.x, o.y, o.z, 0, o.x, o.y, o.z, 0);
         }
-        const __m512d r = _mm512_loadu_pd(&x[i].x);
-        const __m256 d = _mm512_cvtpd_ps(_mm512_maskz_sub_pd(0x77, r, oo));
-        // The low 32 bits of each double: lanes 3 and 7 are the inverse masses.
-        const __m256 w = _mm256_castsi256_ps(_mm512_cvtepi64_epi32(_mm512_castpd_si512(r)));
-        _mm256_storeu_ps(&base[i].x, _mm256_blend_ps(d, w, 0x88));
+        for (std::size_t j = i; j < i + 8; j += 2) {
+            const __m512d r = _mm512_loadu_pd(&x[j].x);
+            const __m256 d = _mm512_cvtpd_ps(_mm512_maskz_sub_pd(0x77, r, oo));
+            // The low 32 bits of each double: lanes 3 and 7 are the inverse masses.
+            const __m256 w = _mm256_castsi256_ps(_mm512_cvtepi64_epi32(_mm512_castpd_si512(r)));
+            _mm256_storeu_ps(&base[j].x, _mm256_blend_ps(d, w, 0x88));
+        }
     }
     enter_scalar(x, body_of, origin, base, i, end);
     _mm256_zeroupper();
