@@ -324,6 +324,8 @@ enum Phase : std::uint8_t { kIntegrate, kConstraints, kCollision };
 constexpr std::uint32_t kReverse = 1u << 31, kFirstIteration = 1u << 30;
 // kContacts: take the link sweep's corrections first (its kLeaveLinks, in the same pieces).
 constexpr std::uint32_t kLeaveLinksFirst = 1u << 29;
+// kContacts: then rigid body 0's candidate scan (its kRigidScan, in the same pieces).
+constexpr std::uint32_t kScanFirstRigid = 1u << 28;
 
 
 }  // namespace
@@ -385,7 +387,13 @@ void World::State::build_schedule(int workers) {
             // Each rigid body's candidates scanned in parallel right before its (serial,
             // two-way) solve; with many bodies the hand-overs would cost more than the scans.
             for (std::size_t r = 0; r < rigids.size(); ++r) {
-                if (scan_pieces > 1) add(kRigidScan, kCollision, scan_pieces, sub, std::uint32_t(r));
+                // The first body's scan runs in the contact pass's pieces (the same ones)
+                // right after it, in one stage: the positions are in cache and no hand-over.
+                if (r == 0 && scan_pieces > 1 && schedule.back().op == kContacts && schedule.back().tickets == scan_pieces) {
+                    schedule.back().arg |= kScanFirstRigid;
+                } else if (scan_pieces > 1) {
+                    add(kRigidScan, kCollision, scan_pieces, sub, std::uint32_t(r));
+                }
                 add(kRigidSolve, kCollision, 1, sub, std::uint32_t(r) | (it == 0 ? kFirstIteration : 0));
             }
             add(kAfterIteration, kCollision, 1, sub, std::uint32_t(it));
@@ -431,6 +439,11 @@ void World::State::predict_and_enter(std::size_t begin, std::size_t end) {
         predict(b, e);
         if (links.size() > 0) constraints::enter_link_frame(x.data(), body_of.data(), body_origin.data(), link_base(), b, e);
     }
+}
+
+void World::State::scan_rigid(std::size_t r, std::size_t piece, std::size_t begin, std::size_t end) {
+    rigid_scratch.staged_count[piece] =
+        collision::rigid_candidates(x.data(), radius.data(), rigids[r], begin, end, rigid_scratch.staged.data() + begin);
 }
 
 void World::State::sweep_group(std::size_t g, bool backwards, float inv_h2, bool with_lambda) {
@@ -535,11 +548,11 @@ void World::State::run_stage(const core::Stage& stage, std::size_t piece, std::s
     case kContacts:
         if (stage.arg & kLeaveLinksFirst) constraints::leave_link_frame(x.data(), link_delta(), pb, pe);
         collision::solve_contacts(x.data(), x_prev.data(), v.data(), mat, fixed, pb, pe, contacts, piece,
-                                  (stage.arg & ~kLeaveLinksFirst) == 0);
+                                  (stage.arg & ~(kLeaveLinksFirst | kScanFirstRigid)) == 0);
+        if (stage.arg & kScanFirstRigid) scan_rigid(0, piece, pb, pe);
         break;
     case kRigidScan:
-        rigid_scratch.staged_count[piece] =
-            collision::rigid_candidates(x.data(), radius.data(), rigids[stage.arg], pb, pe, rigid_scratch.staged.data() + pb);
+        scan_rigid(stage.arg, piece, pb, pe);
         break;
     case kRigidSolve: {
         const std::uint32_t r = stage.arg & ~kFirstIteration;

@@ -167,6 +167,8 @@ struct World::State {
     std::uint16_t contact_pieces = 1;   // pieces of the parallel contact pass
     core::WaitState waits;  // see core::run_stages
     std::uint16_t rigid_scan_pieces = 1;  // pieces of the rigid candidate scans (1: in the solve)
+    // Rigid body r's candidates among particles [begin, end), piece `piece` of the scan.
+    void scan_rigid(std::size_t r, std::size_t piece, std::size_t begin, std::size_t end);
     void build_schedule(int workers);
     // Particles [begin, end): x_prev = x, then the prediction of a substep of step_h.
     void predict(std::size_t begin, std::size_t end);
