@@ -324,6 +324,13 @@ enum Phase : std::uint8_t { kIntegrate, kConstraints, kCollision };
 constexpr std::uint32_t kReverse = 1u << 31, kFirstIteration = 1u << 30;
 // kContacts: take the link sweep's corrections first (its kLeaveLinks, in the same pieces).
 constexpr std::uint32_t kLeaveLinksFirst = 1u << 29;
+// kDomains: each ticket first takes its domain's particles through the previous substep's
+// velocities and this one's prediction (kWithVelocities), or the prediction alone
+// (kWithPredict), instead of a stage of their own: a domain is an index range of particles,
+// so the ticket that sweeps it finds its positions in cache, and a hand-over is saved.
+constexpr std::uint32_t kWithVelocities = 1u << 27, kWithPredict = 1u << 26;
+// kContactVelocities: then the next substep's kBeginSubstep (serial both).
+constexpr std::uint32_t kBeginNext = 1u << 25;
 // kContacts: then rigid body 0's candidate scan (its kRigidScan, in the same pieces).
 constexpr std::uint32_t kScanFirstRigid = 1u << 28;
 
@@ -350,11 +357,14 @@ void World::State::build_schedule(int workers) {
     const auto add = [&](Op op, Phase phase, std::uint16_t tickets, int sub, std::uint32_t arg = 0, bool external = false) {
         schedule.push_back({op, phase, tickets, arg, std::uint32_t(sub), external});
     };
+    // With link domains, the domain tickets of a substep's first sweep run the particle
+    // pass before it (kWithVelocities).
+    const bool in_domains = link_domains > 1 && links.size() > 0;
     for (int sub = 0; sub < settings.substeps; ++sub) {
         // The first substep predicts alone; the others' prediction ran in the pass that
         // took the previous substep's velocities (one pass over the particles, not two).
-        if (sub == 0) add(kPredict, kIntegrate, particle_pieces, sub);
-        add(kBeginSubstep, kIntegrate, 1, sub);
+        if (sub == 0 && !in_domains) add(kPredict, kIntegrate, particle_pieces, sub);
+        if (sub == 0 || !in_domains) add(kBeginSubstep, kIntegrate, 1, sub);
         for (int it = 0; it < settings.iterations; ++it) {
             // Tets and shape matching after the links; a symmetric sweep mirrors the whole pass.
             const auto sweep_links = [&](std::uint32_t direction) {
@@ -364,7 +374,8 @@ void World::State::build_schedule(int workers) {
                 if (link_domains == 1) {
                     for (std::size_t c = 0; c < colours; ++c) add(kColour, kConstraints, colour_pieces, sub, std::uint32_t(c) | direction);
                 } else if (direction == 0) {
-                    add(kDomains, kConstraints, link_domains, sub, direction);
+                    const std::uint32_t first = it > 0 ? 0 : sub == 0 ? kWithPredict : kWithVelocities;
+                    add(kDomains, kConstraints, link_domains, sub, direction | first);
                     add(kCross, kConstraints, cross_tickets, sub, direction);
                 } else {
                     add(kCross, kConstraints, cross_tickets, sub, direction);
@@ -400,8 +411,9 @@ void World::State::build_schedule(int workers) {
         }
         if (any_plasticity) add(kPlasticity, kConstraints, 1, sub);
         if (!materials.empty()) add(kMaterialsAfter, kConstraints, 1, sub, 0, true);
-        add(kContactVelocities, kIntegrate, 1, sub);
-        add(sub + 1 < settings.substeps ? kVelocitiesPredict : kVelocities, kIntegrate, particle_pieces, sub);
+        const bool last = sub + 1 == settings.substeps;
+        add(kContactVelocities, kIntegrate, 1, sub, in_domains && !last ? kBeginNext : 0);
+        if (last || !in_domains) add(last ? kVelocities : kVelocitiesPredict, kIntegrate, particle_pieces, sub);
     }
 }
 
@@ -456,12 +468,52 @@ void World::State::sweep_group(std::size_t g, bool backwards, float inv_h2, bool
     }
 }
 
+void World::State::begin_substep(std::uint32_t substep) {
+    const float h = step_h;
+    const std::size_t n = x.size();
+    const double t_start = time + double(h) * substep;
+    const bool symmetric = settings.sweep == Sweep::symmetric;
+    const bool with_lambda = settings.iterations > 1;
+    for (auto& b : rigids) {
+        if (!b.active && t_start + 0.5 * double(h) >= double(b.spawn_time)) b.active = true;
+        collision::predict(b, settings.gravity, h);
+        // A fast body could cross a thin fixed collider within the substep: stop it where
+        // its swept core first touches one (a box sweeps its inscribed sphere).
+        const Vec3 from{float(b.ppx), float(b.ppy), float(b.ppz)}, to = b.position();
+        const float core = b.shape.type == collision::ShapeType::box
+                               ? std::min({b.shape.half_extents.x, b.shape.half_extents.y, b.shape.half_extents.z})
+                               : b.shape.radius;
+        if (b.active && b.motion == Motion::dynamic && length2(to - from) > 0.25f * core * core) {
+            float first = 2;
+            for (const auto& c : fixed) first = std::min(first, collision::sweep_fixed(c, from, to, core));
+            if (first <= 1) {
+                b.px = b.ppx + double(to.x - from.x) * first, b.py = b.ppy + double(to.y - from.y) * first,
+                b.pz = b.ppz + double(to.z - from.z) * first;
+                collision::refresh_shape(b);
+            }
+        }
+    }
+    // The colour sequence is reshuffled every substep from the seed and the substep
+    // counter: a fixed structured order was measured to amplify rounding noise. Symmetric
+    // sweeps keep one order, drawn once from the seed.
+    if (!symmetric || colour_order_seeded != substep_counter_seed_key()) {
+        std::iota(colour_order.begin(), colour_order.end(), 0u);
+        std::uint64_t rng = settings.seed ^ (symmetric ? 0 : substep_counter * 0xd1b54a32d192ed03ull);
+        for (std::size_t i = colour_order.size(); i > 1; --i)
+            std::swap(colour_order[i - 1], colour_order[splitmix64(rng) % i]);
+        colour_order_seeded = substep_counter_seed_key();
+    }
+    if (with_lambda) std::fill(links.lambda.begin(), links.lambda.end(), 0.0f);
+    if (!materials.empty()) materials.begin_substep(settings.seed, substep_counter, symmetric, with_lambda);
+    contacts.begin_substep(n);
+    rigid_contacts.clear();
+}
+
 void World::State::run_stage(const core::Stage& stage, std::size_t piece, std::size_t pieces) {
     const float h = step_h;
     const std::size_t n = x.size();
     const std::size_t pb = core::piece_begin(n, piece, pieces), pe = core::piece_begin(n, piece + 1, pieces);
     const double t_start = time + double(h) * stage.substep;
-    const bool symmetric = settings.sweep == Sweep::symmetric;
     const bool with_lambda = settings.iterations > 1;
     const float inv_h = 1.0f / h, inv_h2 = inv_h * inv_h;
     const collision::ParticleMaterial mat{radius.data(), body_of.data(), body_friction.data(), body_restitution.data()};
@@ -469,42 +521,9 @@ void World::State::run_stage(const core::Stage& stage, std::size_t piece, std::s
     case kPredict:
         predict_and_enter(pb, pe);
         break;
-    case kBeginSubstep: {
-        for (auto& b : rigids) {
-            if (!b.active && t_start + 0.5 * double(h) >= double(b.spawn_time)) b.active = true;
-            collision::predict(b, settings.gravity, h);
-            // A fast body could cross a thin fixed collider within the substep: stop it where
-            // its swept core first touches one (a box sweeps its inscribed sphere).
-            const Vec3 from{float(b.ppx), float(b.ppy), float(b.ppz)}, to = b.position();
-            const float core = b.shape.type == collision::ShapeType::box
-                                   ? std::min({b.shape.half_extents.x, b.shape.half_extents.y, b.shape.half_extents.z})
-                                   : b.shape.radius;
-            if (b.active && b.motion == Motion::dynamic && length2(to - from) > 0.25f * core * core) {
-                float first = 2;
-                for (const auto& c : fixed) first = std::min(first, collision::sweep_fixed(c, from, to, core));
-                if (first <= 1) {
-                    b.px = b.ppx + double(to.x - from.x) * first, b.py = b.ppy + double(to.y - from.y) * first,
-                    b.pz = b.ppz + double(to.z - from.z) * first;
-                    collision::refresh_shape(b);
-                }
-            }
-        }
-        // The colour sequence is reshuffled every substep from the seed and the substep
-        // counter: a fixed structured order was measured to amplify rounding noise. Symmetric
-        // sweeps keep one order, drawn once from the seed.
-        if (!symmetric || colour_order_seeded != substep_counter_seed_key()) {
-            std::iota(colour_order.begin(), colour_order.end(), 0u);
-            std::uint64_t rng = settings.seed ^ (symmetric ? 0 : substep_counter * 0xd1b54a32d192ed03ull);
-            for (std::size_t i = colour_order.size(); i > 1; --i)
-                std::swap(colour_order[i - 1], colour_order[splitmix64(rng) % i]);
-            colour_order_seeded = substep_counter_seed_key();
-        }
-        if (with_lambda) std::fill(links.lambda.begin(), links.lambda.end(), 0.0f);
-        if (!materials.empty()) materials.begin_substep(settings.seed, substep_counter, symmetric, with_lambda);
-        contacts.begin_substep(n);
-        rigid_contacts.clear();
+    case kBeginSubstep:
+        begin_substep(stage.substep);
         break;
-    }
     case kEnterLinks:
         constraints::enter_link_frame(x.data(), body_of.data(), body_origin.data(), link_base(), pb, pe);
         break;
@@ -530,6 +549,13 @@ void World::State::run_stage(const core::Stage& stage, std::size_t piece, std::s
         break;
     }
     case kDomains:
+        if (stage.arg & (kWithVelocities | kWithPredict)) {
+            for (std::size_t b = pb; b < pe; b += 256) {  // in blocks that stay in L1 between the loops
+                const std::size_t e = std::min(b + 256, pe);
+                if (stage.arg & kWithVelocities) velocities_from_positions(b, e);
+                predict_and_enter(b, e);
+            }
+        }
         sweep_group(piece, (stage.arg & kReverse) != 0, inv_h2, with_lambda);
         break;
     case kCross:
@@ -616,6 +642,7 @@ void World::State::run_stage(const core::Stage& stage, std::size_t piece, std::s
         collision::rigid_contact_velocities(rigids, v.data(), x.data(), rigid_contacts, h, g);
         set_link_origins();  // for the next substep's prediction, which enters the link frame
         ++substep_counter;
+        if (stage.arg & kBeginNext) begin_substep(stage.substep + 1);
         break;
     }
     case kVelocities:

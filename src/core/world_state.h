@@ -57,6 +57,9 @@ struct World::State {
     void size_link_frame();
     std::vector<P4> body_origin;
     void set_link_origins();
+    // A substep's serial opening: rigid bodies' prediction, the colour order, contact
+    // bookkeeping.
+    void begin_substep(std::uint32_t substep);
     // Particles [begin, end): the prediction, then their link-frame positions.
     void predict_and_enter(std::size_t begin, std::size_t end);
     std::vector<std::uint32_t> colour_order;  // scratch for the per-substep shuffle
