@@ -3,7 +3,9 @@
 // particles. Positions are double because velocities are taken from position differences
 // and corrections are tiny next to a position: in float a body 5 m from the origin rounds
 // every correction to 5e-7 m, which broke momentum conservation at the 1e-3 level. The
-// constraint maths stays in float; only the accumulation is double.
+// constraint maths stays in float; only the accumulation is double. The link sweep works on
+// F4 records below (constraints/links.h): positions relative to the body's origin, and the
+// sweep's corrections apart, added to the double positions after it.
 #pragma once
 
 #include <cstdint>
