@@ -112,6 +112,34 @@ double cpu_seconds() {
     return double(t.tv_sec) + 1e-9 * double(t.tv_nsec);
 }
 
+// The scene in pbdeform, ready to step.
+struct PbdeformRun {
+    World w{{.substeps = kSubsteps, .iterations = kIterations}};
+    BodyId body;
+    ColliderId ball;
+    PbdeformRun(const Scene& scene, TaskExecutor* exec) {
+        if (exec) w.set_executor(exec);
+        BodySettings b;
+        b.name = "cube";
+        b.cage = scene.cage;
+        b.mass = kParticleMass * float(scene.cage.positions.size());
+        b.radius = kRadius;
+        b.link_compliance = kCompliance;
+        body = w.add_body(b);
+        w.add_collider({Plane{{0, 1, 0}, 0}});
+        ball = w.add_collider({.shape = Sphere{scene.ball_start, kBallRadius},
+                               .motion = Motion::dynamic,
+                               .mass = kBallMass,
+                               .velocity = {kBallSpeed, 0, 0},
+                               .spawn_time = kSpawn});
+    }
+    double step() {  // seconds
+        const auto t0 = std::chrono::steady_clock::now();
+        w.step(kDt);
+        return seconds(t0);
+    }
+};
+
 void BM_PbdeformHit(benchmark::State& state) {
     const int n = int(state.range(0)), threads = int(state.range(1));
     const Scene scene = make_scene(n);
@@ -121,38 +149,23 @@ void BM_PbdeformHit(benchmark::State& state) {
     Survival sv;
     std::size_t particles = 0, links = 0;
     for (auto _ : state) {
-        World w({.substeps = kSubsteps, .iterations = kIterations});
-        if (exec) w.set_executor(exec.get());
-        BodySettings b;
-        b.name = "cube";
-        b.cage = scene.cage;
-        b.mass = kParticleMass * float(scene.cage.positions.size());
-        b.radius = kRadius;
-        b.link_compliance = kCompliance;
-        const BodyId body = w.add_body(b);
-        w.add_collider({Plane{{0, 1, 0}, 0}});
-        const ColliderId ball = w.add_collider({.shape = Sphere{scene.ball_start, kBallRadius},
-                                                .motion = Motion::dynamic,
-                                                .mass = kBallMass,
-                                                .velocity = {kBallSpeed, 0, 0},
-                                                .spawn_time = kSpawn});
+        PbdeformRun r(scene, exec.get());
+        World& w = r.w;
         sv = {};
         double run = 0;
         phase = {};
         for (int f = 0; f < kFrames; ++f) {
-            const auto t0 = std::chrono::steady_clock::now();
             const double c0 = cpu_seconds();
-            w.step(kDt);
+            run += r.step();
             cpu += cpu_seconds() - c0;
-            run += seconds(t0);
             const StepTimings& st = w.last_step_timings();
             phase[0] += st.constraints_ms, phase[1] += st.collision_ms, phase[2] += st.integrate_ms;
             if (w.time() > double(kSpawn)) {
-                const std::vector<Vec3> x = w.positions(body);
-                sv.watch(x.size(), [&](std::size_t i) { return x[i]; }, w.collider_state(ball).position);
+                const std::vector<Vec3> x = w.positions(r.body);
+                sv.watch(x.size(), [&](std::size_t i) { return x[i]; }, w.collider_state(r.ball).position);
             }
         }
-        const std::vector<Vec3> x = w.positions(body);
+        const std::vector<Vec3> x = w.positions(r.body);
         sv.finish(scene.tets, [&](std::size_t i) { return x[i]; });
         state.SetIterationTime(run);
         total += run;
@@ -171,34 +184,36 @@ void BM_PbdeformHit(benchmark::State& state) {
 // stiffness from the compliance at Bullet's step (k = w / (w + alpha / dt^2), 0.99998 here:
 // effectively rigid links in both engines), a btSphereShape rigid ball and a static box as
 // the ground (its top face at y = 0), soft-rigid contacts by the default SDF_RS.
-void BM_BulletHit(benchmark::State& state) {
-    const int n = int(state.range(0));
-    const Scene scene = make_scene(n);
-    double total = 0, cpu = 0;
-    Survival sv;
-    std::size_t particles = 0, links = 0;
-    for (auto _ : state) {
-        btSoftBodyRigidBodyCollisionConfiguration config;
-        btCollisionDispatcher dispatcher(&config);
-        btDbvtBroadphase broadphase;
-        btSequentialImpulseConstraintSolver solver;
-        btSoftRigidDynamicsWorld world(&dispatcher, &broadphase, &solver, &config);
+struct BulletRun {
+    btSoftBodyRigidBodyCollisionConfiguration config;
+    btCollisionDispatcher dispatcher{&config};
+    btDbvtBroadphase broadphase;
+    btSequentialImpulseConstraintSolver solver;
+    btSoftRigidDynamicsWorld world{&dispatcher, &broadphase, &solver, &config};
+    btBoxShape ground_shape{{50, 1, 50}};
+    btDefaultMotionState ground_motion{btTransform(btQuaternion::getIdentity(), {0, -1, 0})};
+    btRigidBody ground{0, &ground_motion, &ground_shape};
+    std::vector<btVector3> xs;
+    std::unique_ptr<btSoftBody> soft;
+    btSphereShape ball_shape{kBallRadius};
+    btDefaultMotionState ball_motion;
+    std::unique_ptr<btRigidBody> ball;
+    bool spawned = false;
+    int frame = 0;
+
+    explicit BulletRun(const Scene& scene)
+        : ball_motion(btTransform(btQuaternion::getIdentity(), {scene.ball_start.x, scene.ball_start.y, scene.ball_start.z})) {
         world.setGravity({0, -9.81f, 0});
         btSoftBodyWorldInfo& info = world.getWorldInfo();
         info.m_gravity = {0, -9.81f, 0};
         info.air_density = 0;
         info.m_sparsesdf.Initialize();
-
-        btBoxShape ground_shape({50, 1, 50});
-        btDefaultMotionState ground_motion(btTransform(btQuaternion::getIdentity(), {0, -1, 0}));
-        btRigidBody ground(0, &ground_motion, &ground_shape);
         ground.setFriction(0.5f);
         world.addRigidBody(&ground);
 
-        std::vector<btVector3> xs;
         std::vector<btScalar> ms(scene.cage.positions.size(), kParticleMass);
         for (const Vec3& p : scene.cage.positions) xs.emplace_back(p.x, p.y, p.z);
-        auto soft = std::make_unique<btSoftBody>(&info, int(xs.size()), xs.data(), ms.data());
+        soft = std::make_unique<btSoftBody>(&info, int(xs.size()), xs.data(), ms.data());
         const float w_sum = 2 / kParticleMass;
         soft->m_materials[0]->m_kLST = w_sum / (w_sum + kCompliance / (kDt * kDt));
         for (const Link& l : scene.cage.links) soft->appendLink(int(l[0]), int(l[1]));
@@ -212,48 +227,100 @@ void BM_BulletHit(benchmark::State& state) {
         soft->setActivationState(DISABLE_DEACTIVATION);
         world.addSoftBody(soft.get());
 
-        btSphereShape ball_shape(kBallRadius);
         btVector3 inertia;
         ball_shape.calculateLocalInertia(kBallMass, inertia);
-        btDefaultMotionState ball_motion(
-            btTransform(btQuaternion::getIdentity(), {scene.ball_start.x, scene.ball_start.y, scene.ball_start.z}));
-        btRigidBody ball(kBallMass, &ball_motion, &ball_shape, inertia);
-        ball.setFriction(0.5f);
-        ball.setLinearVelocity({kBallSpeed, 0, 0});
-        ball.setActivationState(DISABLE_DEACTIVATION);
+        ball = std::make_unique<btRigidBody>(kBallMass, &ball_motion, &ball_shape, inertia);
+        ball->setFriction(0.5f);
+        ball->setLinearVelocity({kBallSpeed, 0, 0});
+        ball->setActivationState(DISABLE_DEACTIVATION);
+    }
+    ~BulletRun() {
+        if (spawned) world.removeRigidBody(ball.get());
+        world.removeSoftBody(soft.get());
+        world.removeRigidBody(&ground);
+    }
+    BulletRun(const BulletRun&) = delete;
+    BulletRun& operator=(const BulletRun&) = delete;
 
+    double step() {  // seconds
+        // pbdeform spawns the ball in the first substep of frame 30 (t = 0.5 s).
+        if (!spawned && frame == int(std::lround(kSpawn / kDt))) {
+            world.addRigidBody(ball.get());
+            spawned = true;
+        }
+        ++frame;
+        const auto t0 = std::chrono::steady_clock::now();
+        world.stepSimulation(kDt, 1, kDt);
+        return seconds(t0);
+    }
+    Vec3 node(std::size_t i) const {
+        const btVector3& p = soft->m_nodes[int(i)].m_x;
+        return Vec3{p.x(), p.y(), p.z()};
+    }
+};
+
+void BM_BulletHit(benchmark::State& state) {
+    const int n = int(state.range(0));
+    const Scene scene = make_scene(n);
+    double total = 0, cpu = 0;
+    Survival sv;
+    std::size_t particles = 0, links = 0;
+    for (auto _ : state) {
+        BulletRun r(scene);
         sv = {};
         double run = 0;
-        bool spawned = false;
-        const auto node = [&](std::size_t i) {
-            const btVector3& p = soft->m_nodes[int(i)].m_x;
-            return Vec3{p.x(), p.y(), p.z()};
-        };
+        const auto node = [&](std::size_t i) { return r.node(i); };
         for (int f = 0; f < kFrames; ++f) {
-            // pbdeform spawns the ball in the first substep of frame 30 (t = 0.5 s).
-            if (!spawned && f == int(std::lround(kSpawn / kDt))) {
-                world.addRigidBody(&ball);
-                spawned = true;
-            }
-            const auto t0 = std::chrono::steady_clock::now();
             const double c0 = cpu_seconds();
-            world.stepSimulation(kDt, 1, kDt);
+            run += r.step();
             cpu += cpu_seconds() - c0;
-            run += seconds(t0);
-            if (spawned) {
-                const btVector3& c = ball.getWorldTransform().getOrigin();
-                sv.watch(xs.size(), node, {c.x(), c.y(), c.z()});
+            if (r.spawned) {
+                const btVector3& c = r.ball->getWorldTransform().getOrigin();
+                sv.watch(r.xs.size(), node, {c.x(), c.y(), c.z()});
             }
         }
         sv.finish(scene.tets, node);
         state.SetIterationTime(run);
         total += run;
-        particles = std::size_t(soft->m_nodes.size()), links = std::size_t(soft->m_links.size());
-        world.removeRigidBody(&ball);
-        world.removeSoftBody(soft.get());
-        world.removeRigidBody(&ground);
+        particles = std::size_t(r.soft->m_nodes.size()), links = std::size_t(r.soft->m_links.size());
     }
     report(state, total, cpu, particles, links, kBulletIterations, sv);
+}
+
+// Both engines in one run, their frames alternated in blocks of 10 (whichever went second
+// goes first in the next block): both then run in the same phases of a shared host, which
+// moves whole runs by up to 1.5x. Counters: each engine's ns per link projection over the
+// run, and their ratio.
+void BM_PairedHit(benchmark::State& state) {
+    const int n = int(state.range(0));
+    const Scene scene = make_scene(n);
+    constexpr int kBlock = 10;
+    double ours = 0, theirs = 0;
+    std::size_t links = 0;
+    for (auto _ : state) {
+        PbdeformRun p(scene, nullptr);
+        BulletRun b(scene);
+        double run = 0;
+        for (int f0 = 0; f0 < kFrames; f0 += kBlock) {
+            for (int turn = 0; turn < 2; ++turn) {
+                const bool pbdeform_now = (turn == 0) == ((f0 / kBlock) % 2 == 0);
+                for (int f = f0; f < std::min(f0 + kBlock, kFrames); ++f) {
+                    const double t = pbdeform_now ? p.step() : b.step();
+                    (pbdeform_now ? ours : theirs) += t;
+                    run += t;
+                }
+            }
+        }
+        state.SetIterationTime(run);
+        links = p.w.link_count();
+    }
+    const double frames = double(state.iterations()) * kFrames;
+    const double ns_ours = ours * 1e9 / (frames * double(links) * kSubsteps * kIterations);
+    const double ns_theirs = theirs * 1e9 / (frames * double(links) * kBulletIterations);
+    state.counters["links"] = double(links);
+    state.counters["ns_per_link"] = ns_ours;
+    state.counters["bullet_ns_per_link"] = ns_theirs;
+    state.counters["ratio"] = ns_theirs / ns_ours;
 }
 #endif
 
@@ -323,5 +390,6 @@ BENCHMARK(BM_TwoThreadProbe)->Arg(0)->Arg(1)->Iterations(1)->UseManualTime()->Un
 BENCHMARK(BM_PbdeformHit)->ArgsProduct({{10, 16, 24, 32, 48}, {1, 2}})->Iterations(1)->UseManualTime()->Unit(benchmark::kMillisecond);
 #if PBDEFORM_BENCH_BULLET
 BENCHMARK(BM_BulletHit)->Arg(10)->Arg(16)->Arg(24)->Iterations(1)->UseManualTime()->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_PairedHit)->Arg(16)->Arg(24)->Iterations(1)->UseManualTime()->Unit(benchmark::kMillisecond);
 #endif
 BENCHMARK_MAIN();

@@ -87,6 +87,9 @@ if peers:
     for (f, name), v in peers.items():
         if name.startswith("BM_BulletHit"):
             bullet_ns[args(name)[0]] = statistics.median(r["ns_per_link"] for r in v)
+    paired = {k: v for k, v in peers.items() if k[1].startswith("BM_PairedHit")}
+    for k in paired:
+        del peers[k]
     rows = []
     for (f, name), v in peers.items():
         a = args(name)
@@ -102,6 +105,16 @@ if peers:
         rows.append((n, engine != "pbdeform", threads, f"| cube-{n} | {engine} | {int(v[0]['particles'])} | {int(v[0]['links'])} | {threads} | {ms} | {cms} | {ns} | {ratio} | {surv} |"))
     for r in sorted(rows):
         print(r[3])
+    if paired:
+        print("\nPaired: both engines in one run, their frames alternated in blocks of 10, so both run in the same")
+        print("phases of the host (one thread each; median (min-max) over the repetitions).\n")
+        print("| scene | pbdeform ns per link | Bullet ns per link | ratio |")
+        print("|---|---|---|---|")
+        for (f, name), v in sorted(paired.items(), key=lambda kv: args(kv[0][1])[0]):
+            ours, _ = spread([r["ns_per_link"] for r in v], "%.2f")
+            theirs, _ = spread([r["bullet_ns_per_link"] for r in v], "%.2f")
+            ratio, _ = spread([r["ratio"] for r in v], "%.1fx")
+            print(f"| cube-{args(name)[0]} | {ours} | {theirs} | {ratio} |")
 
     # Thread speedup and scaling, from the medians.
     med = {}
