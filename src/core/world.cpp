@@ -363,6 +363,8 @@ void World::State::build_schedule(int workers) {
     for (int sub = 0; sub < settings.substeps; ++sub) {
         // The first substep predicts alone; the others' prediction ran in the pass that
         // took the previous substep's velocities (one pass over the particles, not two).
+        // With link domains both passes run in the domain tickets, and a substep after the
+        // first opens in the last one's contact-velocity stage.
         if (sub == 0 && !in_domains) add(kPredict, kIntegrate, particle_pieces, sub);
         if (sub == 0 || !in_domains) add(kBeginSubstep, kIntegrate, 1, sub);
         for (int it = 0; it < settings.iterations; ++it) {
