@@ -56,66 +56,17 @@ void leave_scalar(P4* x, F4* delta, std::size_t begin, std::size_t end) {
 #define PBDEFORM_LINKS_X86 1
 
 // Vector paths: a block of 8 links is projected at once, its particles' records loaded
-// whole and transposed into x, y, z, w lanes, then transposed back and stored. A block may
-// do this only because a colour's links share no particle (project_links' contract).
+// whole and stored back whole (AVX-512: worked on in record form; AVX2: transposed into
+// x, y, z, w lanes and back). A block may do this only because a colour's links share no
+// particle (project_links' contract).
 // Gathers were measured slower than loads plus shuffles on this CPU family (DESIGN.md).
 #define PBDEFORM_AVX512 __attribute__((target("avx512f,avx512vl,avx512dq")))
 
-struct Lanes8 {
-    __m256 x, y, z, w;
-};
-
-// Records 0-3 in a, 4-7 in b -> lanes. Passed by reference, not returned: vector returns
-// from target functions trip -Wpsabi.
-PBDEFORM_AVX512 inline void lanes_from(__m512 a, __m512 b, Lanes8& r) {
-    const __m512i xy = _mm512_setr_epi32(0, 4, 8, 12, 16, 20, 24, 28, 1, 5, 9, 13, 17, 21, 25, 29);
-    const __m512i zw = _mm512_setr_epi32(2, 6, 10, 14, 18, 22, 26, 30, 3, 7, 11, 15, 19, 23, 27, 31);
-    const __m512 txy = _mm512_permutex2var_ps(a, xy, b), tzw = _mm512_permutex2var_ps(a, zw, b);
-    r.x = _mm512_castps512_ps256(txy), r.y = _mm512_extractf32x8_ps(txy, 1);
-    r.z = _mm512_castps512_ps256(tzw), r.w = _mm512_extractf32x8_ps(tzw, 1);
-}
-
-// The inverse: lanes -> records 0-3 in a, 4-7 in b.
-PBDEFORM_AVX512 inline void records_from(const Lanes8& r, __m512& a, __m512& b) {
-    const __m512 txy = _mm512_insertf32x8(_mm512_castps256_ps512(r.x), r.y, 1);
-    const __m512 tzw = _mm512_insertf32x8(_mm512_castps256_ps512(r.z), r.w, 1);
-    const __m512i first = _mm512_setr_epi32(0, 8, 16, 24, 1, 9, 17, 25, 2, 10, 18, 26, 3, 11, 19, 27);
-    const __m512i second = _mm512_setr_epi32(4, 12, 20, 28, 5, 13, 21, 29, 6, 14, 22, 30, 7, 15, 23, 31);
-    a = _mm512_permutex2var_ps(txy, first, tzw), b = _mm512_permutex2var_ps(txy, second, tzw);
-}
-
+// Four records p[i[0..3]] in one register, in that order.
 PBDEFORM_AVX512 inline __m512 load4(const F4* p, const std::uint32_t* i) {
     const __m256 lo = _mm256_insertf128_ps(_mm256_castps128_ps256(_mm_load_ps(&p[i[0]].x)), _mm_load_ps(&p[i[1]].x), 1);
     const __m256 hi = _mm256_insertf128_ps(_mm256_castps128_ps256(_mm_load_ps(&p[i[2]].x)), _mm_load_ps(&p[i[3]].x), 1);
     return _mm512_insertf32x8(_mm512_castps256_ps512(lo), hi, 1);
-}
-
-PBDEFORM_AVX512 inline void load8(const F4* p, const std::uint32_t* i, Lanes8& r) {
-    lanes_from(load4(p, i), load4(p, i + 4), r);
-}
-
-// Eight consecutive records p[0..7]: two 512-bit loads.
-PBDEFORM_AVX512 inline void load8_run(const F4* p, Lanes8& r) {
-    lanes_from(_mm512_loadu_ps(&p->x), _mm512_loadu_ps(&p[4].x), r);
-}
-
-PBDEFORM_AVX512 inline void store8(F4* p, const std::uint32_t* i, const Lanes8& r) {
-    __m512 a, b;
-    records_from(r, a, b);
-    _mm_store_ps(&p[i[0]].x, _mm512_castps512_ps128(a));
-    _mm_store_ps(&p[i[1]].x, _mm512_extractf32x4_ps(a, 1));
-    _mm_store_ps(&p[i[2]].x, _mm512_extractf32x4_ps(a, 2));
-    _mm_store_ps(&p[i[3]].x, _mm512_extractf32x4_ps(a, 3));
-    _mm_store_ps(&p[i[4]].x, _mm512_castps512_ps128(b));
-    _mm_store_ps(&p[i[5]].x, _mm512_extractf32x4_ps(b, 1));
-    _mm_store_ps(&p[i[6]].x, _mm512_extractf32x4_ps(b, 2));
-    _mm_store_ps(&p[i[7]].x, _mm512_extractf32x4_ps(b, 3));
-}
-
-PBDEFORM_AVX512 inline void store8_run(F4* p, const Lanes8& r) {
-    __m512 a, b;
-    records_from(r, a, b);
-    _mm512_storeu_ps(&p->x, a), _mm512_storeu_ps(&p[4].x, b);
 }
 
 // Whether links k..k+7 join particles a..a+7 to b..b+7 (a = ia[k], b = ib[k]).

@@ -446,10 +446,12 @@ void World::State::set_link_origins() {
         if (bodies[b].count > 0) body_origin[b] = x[bodies[b].first + bodies[b].count / 2];
 }
 
-void World::State::predict_and_enter(std::size_t begin, std::size_t end) {
-    // In blocks that stay in L1 between the two loops.
+void World::State::particle_pass(std::size_t begin, std::size_t end, bool velocities, bool predict_next) {
+    // In blocks that stay in L1 between the loops.
     for (std::size_t b = begin; b < end; b += 256) {
         const std::size_t e = std::min(b + 256, end);
+        if (velocities) velocities_from_positions(b, e);
+        if (!predict_next) continue;
         predict(b, e);
         if (links.size() > 0) constraints::enter_link_frame(x.data(), body_of.data(), body_origin.data(), link_base(), b, e);
     }
@@ -521,7 +523,7 @@ void World::State::run_stage(const core::Stage& stage, std::size_t piece, std::s
     const collision::ParticleMaterial mat{radius.data(), body_of.data(), body_friction.data(), body_restitution.data()};
     switch (Op(stage.op)) {
     case kPredict:
-        predict_and_enter(pb, pe);
+        particle_pass(pb, pe, false, true);
         break;
     case kBeginSubstep:
         begin_substep(stage.substep);
@@ -551,13 +553,7 @@ void World::State::run_stage(const core::Stage& stage, std::size_t piece, std::s
         break;
     }
     case kDomains:
-        if (stage.arg & (kWithVelocities | kWithPredict)) {
-            for (std::size_t b = pb; b < pe; b += 256) {  // in blocks that stay in L1 between the loops
-                const std::size_t e = std::min(b + 256, pe);
-                if (stage.arg & kWithVelocities) velocities_from_positions(b, e);
-                predict_and_enter(b, e);
-            }
-        }
+        if (stage.arg & (kWithVelocities | kWithPredict)) particle_pass(pb, pe, (stage.arg & kWithVelocities) != 0, true);
         sweep_group(piece, (stage.arg & kReverse) != 0, inv_h2, with_lambda);
         break;
     case kCross:
@@ -649,12 +645,7 @@ void World::State::run_stage(const core::Stage& stage, std::size_t piece, std::s
     }
     case kVelocities:
     case kVelocitiesPredict:
-        // In blocks that stay in L1 between the two loops.
-        for (std::size_t b = pb; b < pe; b += 256) {
-            const std::size_t e = std::min(b + 256, pe);
-            velocities_from_positions(b, e);
-            if (stage.op == kVelocitiesPredict) predict_and_enter(b, e);
-        }
+        particle_pass(pb, pe, true, stage.op == kVelocitiesPredict);
         break;
     }
 }

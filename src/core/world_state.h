@@ -60,8 +60,10 @@ struct World::State {
     // A substep's serial opening: rigid bodies' prediction, the colour order, contact
     // bookkeeping.
     void begin_substep(std::uint32_t substep);
-    // Particles [begin, end): the prediction, then their link-frame positions.
-    void predict_and_enter(std::size_t begin, std::size_t end);
+    // Particles [begin, end), block by block: their velocities from the substep's
+    // displacement (velocities), then the next substep's prediction and their link-frame
+    // positions (predict_next).
+    void particle_pass(std::size_t begin, std::size_t end, bool velocities, bool predict_next);
     std::vector<std::uint32_t> colour_order;  // scratch for the per-substep shuffle
     std::uint64_t colour_order_seeded = UINT64_MAX;  // which order colour_order holds
     std::uint64_t substep_counter_seed_key() const {
