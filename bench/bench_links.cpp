@@ -20,6 +20,7 @@ struct Sweep {
     std::vector<P4> x;
     constraints::LinkArrays links;
     std::vector<std::uint32_t> colour_begin;
+    std::vector<constraints::LinkSpan> spans;  // per colour
 };
 
 Sweep make_sweep(int n) {
@@ -35,14 +36,15 @@ Sweep make_sweep(int n) {
     std::vector<std::uint32_t> order(c.links.size());
     std::iota(order.begin(), order.end(), 0u);
     std::stable_sort(order.begin(), order.end(), [&](auto a, auto b) { return c.link_colours[a] < c.link_colours[b]; });
-    // Within each colour, whole row blocks first, as the World lays links out.
+    // Within each colour, whole row blocks first, then blocks of 7, as the World lays links
+    // out in a domain (here the whole cube, swept by one thread).
     {
         std::vector<std::uint32_t> ea(order.size()), eb(order.size()), run, by_colour = order;
         for (std::size_t i = 0; i < order.size(); ++i) ea[i] = c.links[order[i]][0], eb[i] = c.links[order[i]][1];
         for (std::size_t cb = 0; cb < order.size();) {
             std::size_t ce = cb;
             while (ce < order.size() && c.link_colours[by_colour[ce]] == c.link_colours[by_colour[cb]]) ++ce;
-            constraints::runs_first(ea.data(), eb.data(), cb, ce, run);
+            constraints::runs_first(ea.data(), eb.data(), cb, ce, run, 0, std::uint32_t(c.positions.size()));
             for (std::size_t k = cb; k < ce; ++k) order[k] = by_colour[cb + run[k - cb]];
             cb = ce;
         }
@@ -58,6 +60,21 @@ Sweep make_sweep(int n) {
     }
     for (std::size_t i = 1; i < s.colour_begin.size(); ++i)
         s.colour_begin[i] = std::max(s.colour_begin[i], s.colour_begin[i - 1]);
+    const auto run = [&](std::size_t k, std::size_t len) {
+        for (std::size_t j = 1; j < len; ++j)
+            if (s.links.a[k + j] != s.links.a[k] + j || s.links.b[k + j] != s.links.b[k] + j) return false;
+        return true;
+    };
+    for (std::size_t col = 0; col + 1 < s.colour_begin.size(); ++col) {
+        const std::size_t cb = s.colour_begin[col], ce = s.colour_begin[col + 1];
+        std::size_t k = cb;
+        while (k + 8 <= ce && run(k, 8)) k += 8;
+        const std::size_t tail = k;
+        while (k + 7 <= ce && run(k, 7) &&
+               constraints::seven_block_fits(s.links.a[k], s.links.b[k], 0, std::uint32_t(s.x.size())))
+            k += 7;
+        s.spans.push_back({cb, tail, k, ce});
+    }
     constraints::prepare_links(s.x.data(), s.links, 3.6e5f);
     return s;
 }
@@ -77,9 +94,7 @@ void BM_LinkSweep(benchmark::State& state) {
     // A sweep as the World runs it: into the link frame, every colour, back.
     for (auto _ : state) {
         constraints::enter_link_frame(s.x.data(), body_of.data(), origin.data(), base, 0, n, kernel);
-        for (std::size_t c = 0; c + 1 < s.colour_begin.size(); ++c)
-            constraints::project_links(base, delta, s.links, 3.6e5f, s.colour_begin[c],
-                                       s.colour_begin[c + 1], false, kernel);
+        for (const constraints::LinkSpan& span : s.spans) constraints::project_links(base, delta, s.links, 3.6e5f, span, false, kernel);
         constraints::leave_link_frame(s.x.data(), delta, 0, n, kernel);
     }
     benchmark::DoNotOptimize(s.x.data());

@@ -37,8 +37,8 @@ struct KernelCase {
     std::vector<std::uint32_t> colour_begin;
 };
 
-KernelCase kernel_case() {
-    const Cage c = cage::lattice({0, 0, 0}, {0.6f, 0.5f, 0.7f}, 0.1f, 26);
+KernelCase kernel_case(Vec3 size = {0.6f, 0.5f, 0.7f}) {
+    const Cage c = cage::lattice({0, 0, 0}, size, 0.1f, 26);
     KernelCase k;
     std::mt19937 rng(7);
     std::uniform_real_distribution<float> jitter(-0.03f, 0.03f), unit(0, 1);
@@ -108,6 +108,97 @@ TEST(LinkKernel, InstructionSetPathsAgreeBitForBit) {
         // The sweep really moved the particles (the comparison is not of untouched data).
         EXPECT_NE(std::memcmp(x[0].data(), start.x.data(), start.x.size() * sizeof(P4)), 0);
     }
+}
+
+// Blocks of 7 (constraints::LinkSpan): a lattice with rows of 16 particles, so its rows of 15
+// links end in 7, laid out as the World does (runs_first, then the spans). Every path gives
+// the plain sweep's bits, and a block's eighth particles come out of it unchanged: a colour
+// sweep leaves every particle that none of its links joins bit for bit as it was.
+TEST(LinkKernel, BlocksOfSevenGiveThePlainSweepsBits) {
+    KernelCase start = kernel_case({1.5f, 0.3f, 0.4f});
+    const std::size_t n = start.x.size();
+    ASSERT_EQ(n, 16u * 4u * 5u);
+    std::vector<constraints::LinkSpan> spans;
+    std::size_t sevens = 0;
+    {
+        constraints::LinkArrays& l = start.links;
+        std::vector<std::uint32_t> order;
+        for (std::size_t c = 0; c + 1 < start.colour_begin.size(); ++c) {
+            const std::size_t cb = start.colour_begin[c], ce = start.colour_begin[c + 1];
+            constraints::runs_first(l.a.data(), l.b.data(), cb, ce, order, 0, std::uint32_t(n));
+            const constraints::LinkArrays old = l;
+            for (std::size_t j = 0; j < order.size(); ++j) {
+                const std::size_t from = cb + order[j], to = cb + j;
+                l.a[to] = old.a[from], l.b[to] = old.b[from], l.rest[to] = old.rest[from];
+                l.compliance[to] = old.compliance[from], l.lambda[to] = old.lambda[from], l.inv_denom[to] = old.inv_denom[from];
+            }
+            const auto run = [&](std::size_t k, std::size_t len) {
+                for (std::size_t j = 1; j < len; ++j)
+                    if (l.a[k + j] != l.a[k] + j || l.b[k + j] != l.b[k] + j) return false;
+                return true;
+            };
+            std::size_t k = cb;
+            while (k + 8 <= ce && run(k, 8)) k += 8;
+            const std::size_t tail = k;
+            while (k + 7 <= ce && run(k, 7) && constraints::seven_block_fits(l.a[k], l.b[k], 0, std::uint32_t(n))) k += 7;
+            spans.push_back({cb, tail, k, ce});
+            sevens += k - tail;
+        }
+    }
+    EXPECT_GT(sevens, start.links.size() / 5);  // rows of 15 links: 7 in 15 of those rows' links
+    const LinkKernel best = constraints::best_link_kernel();
+    for (bool with_lambda : {false, true}) {
+        std::vector<std::vector<P4>> x;
+        for (int kind = 0; kind < 4; ++kind) {  // the plain scalar sweep, then each path over the spans
+            const LinkKernel kernel = kind == 0 ? LinkKernel::scalar : LinkKernel(kind - 1);
+            if (kernel > best) break;
+            KernelCase k = start;
+            std::vector<std::uint32_t> body_of(n, 0);
+            const std::vector<P4> origin{k.x[n / 2]};
+            std::vector<F4> base(n), delta(n);
+            for (int sweep = 0; sweep < 5; ++sweep) {
+                constraints::enter_link_frame(k.x.data(), body_of.data(), origin.data(), base.data(), 0, n, kernel);
+                for (const constraints::LinkSpan& span : spans) {
+                    if (kind == 0) {
+                        constraints::project_links(base.data(), delta.data(), k.links, 3.6e5f, span.begin, span.end, with_lambda,
+                                                   kernel);
+                        continue;
+                    }
+                    // Particles no link of this colour joins must come out as they went in, even
+                    // infinite (a zero step times an infinite vector would make NaN there).
+                    std::vector<char> joined(n, 0);
+                    for (std::size_t j = span.begin; j < span.end; ++j) joined[k.links.a[j]] = joined[k.links.b[j]] = 1;
+                    const std::vector<F4> before = delta;
+                    const float inf = std::numeric_limits<float>::infinity();
+                    const F4 far{inf, -inf, inf, 0};
+                    for (std::size_t i = 0; i < n; ++i)
+                        if (!joined[i]) delta[i] = far;
+                    constraints::project_links(base.data(), delta.data(), k.links, 3.6e5f, span, with_lambda, kernel);
+                    for (std::size_t i = 0; i < n; ++i) {
+                        if (joined[i]) continue;
+                        ASSERT_EQ(std::memcmp(&delta[i], &far, sizeof(F4)), 0) << "particle " << i;
+                        delta[i] = before[i];
+                    }
+                }
+                constraints::leave_link_frame(k.x.data(), delta.data(), 0, n, kernel);
+            }
+            x.push_back(k.x);
+        }
+        for (std::size_t i = 1; i < x.size(); ++i)
+            EXPECT_EQ(std::memcmp(x[i].data(), x[0].data(), n * sizeof(P4)), 0) << "path " << i - 1 << " lambda " << with_lambda;
+        EXPECT_NE(std::memcmp(x[0].data(), start.x.data(), n * sizeof(P4)), 0);
+    }
+}
+
+// The layout's test for a block of 7: its eighth particles inside the range, its two ends'
+// particles 8 or more apart.
+TEST(LinkKernel, BlockOfSevenFitsOnlyInsideItsRangeAndApart) {
+    EXPECT_TRUE(constraints::seven_block_fits(10, 30, 10, 38));
+    EXPECT_FALSE(constraints::seven_block_fits(10, 30, 10, 37));  // b + 7 = 37 outside
+    EXPECT_FALSE(constraints::seven_block_fits(10, 30, 11, 40));  // a outside
+    EXPECT_FALSE(constraints::seven_block_fits(10, 17, 0, 100));  // a + 7 is b's first particle
+    EXPECT_TRUE(constraints::seven_block_fits(10, 18, 0, 100));
+    EXPECT_FALSE(constraints::seven_block_fits(10, 30, 0, 0));     // an empty range: none
 }
 
 // The contact pass's plane candidates: the AVX-512 path lists exactly the particles the
@@ -206,6 +297,53 @@ TEST(IntegratePasses, VectorPathGivesThePortableBits) {
     }
 }
 
+// The fused pass of a domain ticket (core::advance): the bits of the velocity pass, the
+// prediction and the link frame's entry one after the other, on both paths (pinned and
+// contact particles, two bodies meeting inside a block of 8, tails).
+TEST(IntegratePasses, FusedPassGivesTheThreePassesBits) {
+    std::mt19937 rng(9);
+    std::uniform_real_distribution<float> u(-1, 1);
+    const std::size_t n = 1005;
+    std::vector<P4> x(n), x_prev(n);
+    std::vector<Vec3> v(n);
+    std::vector<std::uint8_t> done(n);
+    std::vector<std::uint32_t> body(n);
+    for (std::size_t i = 0; i < n; ++i) {
+        x[i] = {1000 + u(rng), u(rng), 3 * u(rng), i % 53 == 0 ? 0.0f : 1 + u(rng) * u(rng), 0};
+        x_prev[i] = x[i];
+        x_prev[i].x -= 0.01 * u(rng), x_prev[i].y -= 0.01 * u(rng), x_prev[i].z -= 0.01 * u(rng);
+        v[i] = {u(rng), u(rng), u(rng)};
+        done[i] = i % 37 == 0;
+        body[i] = i < 501 ? 0 : 1;
+    }
+    const double factor[2] = {600.0 * 0.999, 600.0};
+    const P4 origin[2] = {x[250], x[700]};
+    const Vec3 dv{0, -9.81f / 600, 0};
+    for (auto [b, e] : {std::pair<std::size_t, std::size_t>{0, n}, {3, 1000}}) {
+        auto x3 = x, p3 = x_prev;
+        auto v3 = v;
+        auto d3 = done;
+        std::vector<F4> base3(n);
+        core::velocities(x3.data(), p3.data(), v3.data(), d3.data(), body.data(), factor, b, e, false);
+        core::predict(x3.data(), p3.data(), v3.data(), dv, 1.0 / 600, b, e, false);
+        constraints::enter_link_frame(x3.data(), body.data(), origin, base3.data(), b, e, LinkKernel::scalar);
+        for (bool simd : {false, true}) {
+            auto x1 = x, p1 = x_prev;
+            auto v1 = v;
+            auto d1 = done;
+            std::vector<F4> base1(n);
+            core::advance({x1.data(), p1.data(), v1.data(), d1.data(), body.data(), factor, dv, 1.0 / 600, origin, base1.data()},
+                          b, e, simd);
+            EXPECT_EQ(std::memcmp(x1.data(), x3.data(), n * sizeof(P4)), 0) << simd;
+            EXPECT_EQ(std::memcmp(p1.data(), p3.data(), n * sizeof(P4)), 0) << simd;
+            EXPECT_EQ(std::memcmp(v1.data(), v3.data(), n * sizeof(Vec3)), 0) << simd;
+            EXPECT_EQ(std::memcmp(base1.data(), base3.data(), n * sizeof(F4)), 0) << simd;
+            EXPECT_TRUE(d1 == d3) << simd;
+        }
+        EXPECT_NE(std::memcmp(x3.data(), x.data(), n * sizeof(P4)), 0);  // the passes did move things
+    }
+}
+
 // The choice between all workers and one (core::choose_mode), on made-up run times.
 TEST(AdaptiveThreads, KeepsTheFasterModeAndProbesOnlyFromSerial) {
     const auto run = [](core::WaitState& w, double parallel_ms, double serial_ms) {
@@ -289,7 +427,33 @@ void expect_valid_link_layout(const World& w) {
                         cut_of[p] = g;
                     }
                 }
+            // Blocks of 7 (constraints::LinkSpan) only in a domain, along rows, their eighth
+            // particles in it too: no other ticket touches those while the domain is swept.
+            const std::size_t tail = s.segment_tail[seg], sevens = s.segment_sevens[seg];
+            ASSERT_LE(s.segment_begin[seg], tail);
+            ASSERT_LE(tail, sevens);
+            ASSERT_LE(sevens, s.segment_begin[seg + 1]);
+            ASSERT_EQ((sevens - tail) % 7, 0u);
+            if (domains == 1 || g >= domains) {
+                EXPECT_EQ(sevens, tail) << "blocks of 7 outside a domain";
+            }
+            for (std::size_t k = tail; k < sevens; k += 7) {
+                for (std::uint32_t j = 1; j < 7; ++j)
+                    ASSERT_TRUE(s.links.a[k + j] == s.links.a[k] + j && s.links.b[k + j] == s.links.b[k] + j);
+                for (std::uint32_t p : {s.links.a[k] + 7, s.links.b[k] + 7}) {
+                    EXPECT_GE(p, core::piece_begin(n, g, domains));
+                    EXPECT_LT(p, core::piece_begin(n, g + 1, domains));
+                }
+            }
         }
+}
+
+// How many links the layout sweeps in blocks of 7.
+std::size_t links_in_sevens(const World& w) {
+    const World::State& s = w.internal_state();
+    std::size_t count = 0;
+    for (std::size_t seg = 0; seg < s.segment_tail.size(); ++seg) count += s.segment_sevens[seg] - s.segment_tail[seg];
+    return count;
 }
 
 TEST(Sweep, LinkDomainsFollowTheLayout) {
@@ -298,12 +462,15 @@ TEST(Sweep, LinkDomainsFollowTheLayout) {
         World w = hit_world(Sweep::shuffled);  // cube-24: slabs of 6 layers, 9% cross links
         EXPECT_EQ(domains(w), (std::pair<std::uint16_t, std::uint16_t>{4, 3}));
         expect_valid_link_layout(w);
+        // Rows of 23 links end in 7: 8 of the 13 directions, less the cross links'.
+        EXPECT_GT(links_in_sevens(w), w.link_count() / 7);
     }
     {
         World w;
         w.add_body(test::lattice_cube(16, 0.1f, {0, 0, 0}, 4.096f, 1e-5f));  // 4 slabs: 14% cross
         EXPECT_EQ(domains(w), (std::pair<std::uint16_t, std::uint16_t>{2, 1}));
         expect_valid_link_layout(w);
+        EXPECT_GT(links_in_sevens(w), w.link_count() / 4);  // rows of 15 links
         w.add_body(test::lattice_cube(10, 0.1f, {3, 0, 0}, 1.0f, 1e-5f));
         expect_valid_link_layout(w);
     }

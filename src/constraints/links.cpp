@@ -109,55 +109,91 @@ PBDEFORM_AVX512 inline void store_records(F4* p, const std::uint32_t* idx, bool 
     _mm_store_ps(&p[idx[7]].x, _mm512_extractf32x4_ps(r.r1, 3));
 }
 
-// The vectors and their squared lengths stay in record form (x y z 0 per link); only the
-// per-link scalars (length, step, inverse masses) go to 8 lanes and back: about half the
-// shuffles of transposing every record into x, y, z lanes.
-template <bool kLambda>
-PBDEFORM_AVX512 void project_avx512(const F4* __restrict base, F4* __restrict delta, const std::uint32_t* __restrict ia,
-                                    const std::uint32_t* __restrict ib, const float* __restrict rest,
-                                    const float* __restrict alpha, const float* __restrict inv_denom,
-                                    float* __restrict lambda, float inv_h2, std::size_t begin, std::size_t end) {
-    const __m256 vinv_h2 = _mm256_set1_ps(inv_h2), one = _mm256_set1_ps(1.0f);
-    const __m256 tiny = _mm256_set1_ps(1e-12f), sign = _mm256_set1_ps(-0.0f);
-    const __mmask16 xyz = 0x7777;
+// Whether links k..k+6 join particles a..a+6 to b..b+6 (a = ia[k], b = ib[k]); reads only
+// those 7 entries.
+PBDEFORM_AVX512 inline bool is_run7(const std::uint32_t* ia, const std::uint32_t* ib) {
+    const __m256i step = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+    const __m256i ea = _mm256_add_epi32(_mm256_set1_epi32(int(ia[0])), step);
+    const __m256i eb = _mm256_add_epi32(_mm256_set1_epi32(int(ib[0])), step);
+    const __mmask8 m = _mm256_mask_cmpeq_epi32_mask(0x7F, _mm256_maskz_loadu_epi32(0x7F, ia), ea) &
+                       _mm256_mask_cmpeq_epi32_mask(0x7F, _mm256_maskz_loadu_epi32(0x7F, ib), eb);
+    return m == 0x7F;
+}
+
+// One block of 8 links, k..k+7 (kSeven: 7 links k..k+6 along rows, lane 7 the particles
+// a + 7 and b + 7, loaded and stored back unchanged). The vectors and their squared lengths
+// stay in record form (x y z 0 per link); only the per-link scalars (length, step, inverse
+// masses) go to 8 lanes and back: about half the shuffles of transposing every record into
+// x, y, z lanes.
+template <bool kLambda, bool kSeven>
+PBDEFORM_AVX512 __attribute__((always_inline)) inline void project_block_avx512(const F4* __restrict base, F4* __restrict delta,
+                                                 const std::uint32_t* __restrict ia, const std::uint32_t* __restrict ib,
+                                                 const float* __restrict rest, const float* __restrict alpha,
+                                                 const float* __restrict inv_denom, float* __restrict lambda,
+                                                 __m256 vinv_h2, std::size_t k, bool run) {
+    const __m256 one = _mm256_set1_ps(1.0f), tiny = _mm256_set1_ps(1e-12f), sign = _mm256_set1_ps(-0.0f);
+    const __mmask16 xyz = 0x7777, xyz1 = kSeven ? 0x0777 : 0x7777;  // r1: lane 7 left alone
+    const __mmask8 lanes = kSeven ? 0x7F : 0xFF;  // the per-link arrays: 7 entries only
     const __m512i pick_x = _mm512_setr_epi32(0, 4, 8, 12, 16, 20, 24, 28, 0, 0, 0, 0, 0, 0, 0, 0);
     const __m512i pick_w = _mm512_setr_epi32(3, 7, 11, 15, 19, 23, 27, 31, 0, 0, 0, 0, 0, 0, 0, 0);
     const __m512i spread0 = _mm512_setr_epi32(0, 0, 0, 0, 1, 1, 1, 1, 2, 2, 2, 2, 3, 3, 3, 3);
     const __m512i spread1 = _mm512_setr_epi32(4, 4, 4, 4, 5, 5, 5, 5, 6, 6, 6, 6, 7, 7, 7, 7);
-    std::size_t k = begin;
-    for (; k + 8 <= end; k += 8) {
-        Records8 a, b, p, q;  // a, b: the ends' base records; p, q: their deltas
-        const bool run = is_run(ia + k, ib + k);
-        load_records(base, ia + k, run, a), load_records(base, ib + k, run, b);
-        load_records(delta, ia + k, run, p), load_records(delta, ib + k, run, q);
-        // d = (a - b) + (p - q), its w lane 0.
-        const __m512 d0 = _mm512_add_ps(_mm512_maskz_sub_ps(xyz, a.r0, b.r0), _mm512_maskz_sub_ps(xyz, p.r0, q.r0));
-        const __m512 d1 = _mm512_add_ps(_mm512_maskz_sub_ps(xyz, a.r1, b.r1), _mm512_maskz_sub_ps(xyz, p.r1, q.r1));
-        // (x^2 + y^2) + (z^2 + 0) in every float of a record: the scalar path's sum.
-        const __m512 s0 = _mm512_mul_ps(d0, d0), s1 = _mm512_mul_ps(d1, d1);
-        const __m512 t0 = _mm512_add_ps(s0, _mm512_permute_ps(s0, 0xB1)), t1 = _mm512_add_ps(s1, _mm512_permute_ps(s1, 0xB1));
-        const __m512 u0 = _mm512_add_ps(t0, _mm512_permute_ps(t0, 0x4E)), u1 = _mm512_add_ps(t1, _mm512_permute_ps(t1, 0x4E));
-        const __m256 len = _mm256_sqrt_ps(_mm512_castps512_ps256(_mm512_permutex2var_ps(u0, pick_x, u1)));
-        const __m256 inv_len = _mm256_and_ps(_mm256_cmp_ps(len, tiny, _CMP_GT_OQ), _mm256_div_ps(one, len));
-        __m256 dl = _mm256_xor_ps(_mm256_sub_ps(len, _mm256_loadu_ps(rest + k)), sign);
-        if constexpr (kLambda) {
-            const __m256 at = _mm256_mul_ps(_mm256_loadu_ps(alpha + k), vinv_h2);
-            dl = _mm256_sub_ps(dl, _mm256_mul_ps(at, _mm256_loadu_ps(lambda + k)));
-        }
-        dl = _mm256_mul_ps(dl, _mm256_loadu_ps(inv_denom + k));
-        if constexpr (kLambda) _mm256_storeu_ps(lambda + k, _mm256_add_ps(_mm256_loadu_ps(lambda + k), dl));
-        const __m256 s = _mm256_mul_ps(dl, inv_len);
-        const __m256 wa = _mm512_castps512_ps256(_mm512_permutex2var_ps(a.r0, pick_w, a.r1));
-        const __m256 wb = _mm512_castps512_ps256(_mm512_permutex2var_ps(b.r0, pick_w, b.r1));
-        const __m512 sp = _mm512_castps256_ps512(_mm256_mul_ps(s, wa)), sq = _mm512_castps256_ps512(_mm256_mul_ps(s, wb));
-        p.r0 = _mm512_mask_add_ps(p.r0, xyz, p.r0, _mm512_mul_ps(_mm512_permutexvar_ps(spread0, sp), d0));
-        p.r1 = _mm512_mask_add_ps(p.r1, xyz, p.r1, _mm512_mul_ps(_mm512_permutexvar_ps(spread1, sp), d1));
-        q.r0 = _mm512_mask_sub_ps(q.r0, xyz, q.r0, _mm512_mul_ps(_mm512_permutexvar_ps(spread0, sq), d0));
-        q.r1 = _mm512_mask_sub_ps(q.r1, xyz, q.r1, _mm512_mul_ps(_mm512_permutexvar_ps(spread1, sq), d1));
-        store_records(delta, ia + k, run, p);
-        store_records(delta, ib + k, run, q);
+    Records8 a, b, p, q;  // a, b: the ends' base records; p, q: their deltas
+    load_records(base, ia + k, run, a), load_records(base, ib + k, run, b);
+    load_records(delta, ia + k, run, p), load_records(delta, ib + k, run, q);
+    // d = (a - b) + (p - q), its w lane 0.
+    const __m512 d0 = _mm512_add_ps(_mm512_maskz_sub_ps(xyz, a.r0, b.r0), _mm512_maskz_sub_ps(xyz, p.r0, q.r0));
+    const __m512 d1 = _mm512_add_ps(_mm512_maskz_sub_ps(xyz, a.r1, b.r1), _mm512_maskz_sub_ps(xyz, p.r1, q.r1));
+    // (x^2 + y^2) + (z^2 + 0) in every float of a record: the scalar path's sum.
+    const __m512 s0 = _mm512_mul_ps(d0, d0), s1 = _mm512_mul_ps(d1, d1);
+    const __m512 t0 = _mm512_add_ps(s0, _mm512_permute_ps(s0, 0xB1)), t1 = _mm512_add_ps(s1, _mm512_permute_ps(s1, 0xB1));
+    const __m512 u0 = _mm512_add_ps(t0, _mm512_permute_ps(t0, 0x4E)), u1 = _mm512_add_ps(t1, _mm512_permute_ps(t1, 0x4E));
+    const __m256 len = _mm256_sqrt_ps(_mm512_castps512_ps256(_mm512_permutex2var_ps(u0, pick_x, u1)));
+    const __m256 inv_len = _mm256_and_ps(_mm256_cmp_ps(len, tiny, _CMP_GT_OQ), _mm256_div_ps(one, len));
+    __m256 dl = _mm256_xor_ps(_mm256_sub_ps(len, _mm256_maskz_loadu_ps(lanes, rest + k)), sign);
+    if constexpr (kLambda) {
+        const __m256 at = _mm256_mul_ps(_mm256_maskz_loadu_ps(lanes, alpha + k), vinv_h2);
+        dl = _mm256_sub_ps(dl, _mm256_mul_ps(at, _mm256_maskz_loadu_ps(lanes, lambda + k)));
     }
-    project_scalar<kLambda>(base, delta, ia, ib, rest, alpha, inv_denom, lambda, inv_h2, k, end);
+    dl = _mm256_mul_ps(dl, _mm256_maskz_loadu_ps(lanes, inv_denom + k));
+    if constexpr (kLambda) _mm256_mask_storeu_ps(lambda + k, lanes, _mm256_add_ps(_mm256_maskz_loadu_ps(lanes, lambda + k), dl));
+    const __m256 s = _mm256_mul_ps(dl, inv_len);
+    const __m256 wa = _mm512_castps512_ps256(_mm512_permutex2var_ps(a.r0, pick_w, a.r1));
+    const __m256 wb = _mm512_castps512_ps256(_mm512_permutex2var_ps(b.r0, pick_w, b.r1));
+    const __m512 sp = _mm512_castps256_ps512(_mm256_mul_ps(s, wa)), sq = _mm512_castps256_ps512(_mm256_mul_ps(s, wb));
+    p.r0 = _mm512_mask_add_ps(p.r0, xyz, p.r0, _mm512_mul_ps(_mm512_permutexvar_ps(spread0, sp), d0));
+    p.r1 = _mm512_mask_add_ps(p.r1, xyz1, p.r1, _mm512_mul_ps(_mm512_permutexvar_ps(spread1, sp), d1));
+    q.r0 = _mm512_mask_sub_ps(q.r0, xyz, q.r0, _mm512_mul_ps(_mm512_permutexvar_ps(spread0, sq), d0));
+    q.r1 = _mm512_mask_sub_ps(q.r1, xyz1, q.r1, _mm512_mul_ps(_mm512_permutexvar_ps(spread1, sq), d1));
+    store_records(delta, ia + k, run, p);
+    store_records(delta, ib + k, run, q);
+}
+
+template <bool kLambda>
+PBDEFORM_AVX512 void project_avx512(const F4* __restrict base, F4* __restrict delta, const std::uint32_t* __restrict ia,
+                                    const std::uint32_t* __restrict ib, const float* __restrict rest,
+                                    const float* __restrict alpha, const float* __restrict inv_denom,
+                                    float* __restrict lambda, float inv_h2, const LinkSpan& span) {
+    const __m256 vinv_h2 = _mm256_set1_ps(inv_h2);
+    // (Loops, not a lambda: a lambda does not inherit the target attribute, and the block
+    // would not be inlined into it.)
+    std::size_t k = span.begin;
+    for (; k + 8 <= span.sevens; k += 8)
+        project_block_avx512<kLambda, false>(base, delta, ia, ib, rest, alpha, inv_denom, lambda, vinv_h2, k,
+                                             is_run(ia + k, ib + k));
+    project_scalar<kLambda>(base, delta, ia, ib, rest, alpha, inv_denom, lambda, inv_h2, k, span.sevens);
+    // A fixed stride of 7: a stride that depended on each block's kind made the next
+    // block's index loads wait on this one's test (25% slower).
+    for (k = span.sevens; k + 7 <= span.sevens_end; k += 7) {
+        if (is_run7(ia + k, ib + k))
+            project_block_avx512<kLambda, true>(base, delta, ia, ib, rest, alpha, inv_denom, lambda, vinv_h2, k, true);
+        else  // not the layout's: the plain loop
+            project_scalar<kLambda>(base, delta, ia, ib, rest, alpha, inv_denom, lambda, inv_h2, k, k + 7);
+    }
+    for (k = span.sevens_end; k + 8 <= span.end; k += 8)
+        project_block_avx512<kLambda, false>(base, delta, ia, ib, rest, alpha, inv_denom, lambda, vinv_h2, k,
+                                             is_run(ia + k, ib + k));
+    project_scalar<kLambda>(base, delta, ia, ib, rest, alpha, inv_denom, lambda, inv_h2, k, span.end);
     // GCC emits no vzeroupper for target("avx...") functions: without it the caller's SSE
     // code runs with the upper register halves dirty, which made every plain loop after a
     // sweep (contacts, prediction, velocities) about 3x slower on the Zen 5 measured.
@@ -290,13 +326,15 @@ LinkKernel detect_kernel() { return LinkKernel::scalar; }
 const LinkKernel kBest = detect_kernel();
 
 template <bool kLambda>
-void project(LinkKernel kernel, const F4* base, F4* delta, LinkArrays& l, float inv_h2, std::size_t begin,
-             std::size_t end) {
+void project(LinkKernel kernel, const F4* base, F4* delta, LinkArrays& l, float inv_h2, const LinkSpan& span) {
     kernel = std::min(kernel, kBest);
+    const std::size_t begin = span.begin, end = span.end;
 #ifdef PBDEFORM_LINKS_X86
+    // Only the AVX-512 path takes the blocks of 7; the others sweep them as any links (a
+    // colour's links share no particle, so their order does not change the result).
     if (kernel == LinkKernel::avx512)
         return project_avx512<kLambda>(base, delta, l.a.data(), l.b.data(), l.rest.data(), l.compliance.data(),
-                                       l.inv_denom.data(), l.lambda.data(), inv_h2, begin, end);
+                                       l.inv_denom.data(), l.lambda.data(), inv_h2, span);
     if (kernel == LinkKernel::avx2)
         return project_avx2<kLambda>(base, delta, l.a.data(), l.b.data(), l.rest.data(), l.compliance.data(),
                                      l.inv_denom.data(), l.lambda.data(), inv_h2, begin, end);
@@ -309,17 +347,26 @@ void project(LinkKernel kernel, const F4* base, F4* delta, LinkArrays& l, float 
 
 LinkKernel best_link_kernel() { return kBest; }
 
+void project_links(const F4* base, F4* delta, LinkArrays& l, float inv_h2, const LinkSpan& span, bool with_lambda,
+                   LinkKernel kernel) {
+    if (with_lambda)
+        project<true>(kernel, base, delta, l, inv_h2, span);
+    else
+        project<false>(kernel, base, delta, l, inv_h2, span);
+}
+
+void project_links(const F4* base, F4* delta, LinkArrays& l, float inv_h2, const LinkSpan& span, bool with_lambda) {
+    project_links(base, delta, l, inv_h2, span, with_lambda, kBest);
+}
+
 void project_links(const F4* base, F4* delta, LinkArrays& l, float inv_h2, std::size_t begin, std::size_t end,
                    bool with_lambda, LinkKernel kernel) {
-    if (with_lambda)
-        project<true>(kernel, base, delta, l, inv_h2, begin, end);
-    else
-        project<false>(kernel, base, delta, l, inv_h2, begin, end);
+    project_links(base, delta, l, inv_h2, LinkSpan{begin, end, end, end}, with_lambda, kernel);
 }
 
 void project_links(const F4* base, F4* delta, LinkArrays& l, float inv_h2, std::size_t begin, std::size_t end,
                    bool with_lambda) {
-    project_links(base, delta, l, inv_h2, begin, end, with_lambda, kBest);
+    project_links(base, delta, l, inv_h2, LinkSpan{begin, end, end, end}, with_lambda, kBest);
 }
 
 // The frame passes have no AVX2 path: they are a few percent of a sweep.
@@ -347,23 +394,40 @@ void leave_link_frame(P4* x, F4* delta, std::size_t begin, std::size_t end, Link
 
 void leave_link_frame(P4* x, F4* delta, std::size_t begin, std::size_t end) { leave_link_frame(x, delta, begin, end, kBest); }
 
+bool seven_block_fits(std::uint32_t a0, std::uint32_t b0, std::uint32_t lo, std::uint32_t hi) {
+    // The eighth particles inside [lo, hi), and a's 8 particles apart from b's (else lane 7's
+    // unchanged store would undo another lane's).
+    const auto inside = [&](std::uint32_t p) { return p >= lo && p + 7 < hi; };
+    return inside(a0) && inside(b0) && (a0 >= b0 ? a0 - b0 : b0 - a0) >= 8;
+}
+
 void runs_first(const std::uint32_t* a, const std::uint32_t* b, std::size_t begin, std::size_t end,
-                std::vector<std::uint32_t>& order) {
+                std::vector<std::uint32_t>& order, std::uint32_t seven_lo, std::uint32_t seven_hi) {
     order.clear();
-    // Two passes over the runs: their whole blocks, then their remainders.
-    for (std::size_t k = begin; k < end;) {
-        std::size_t r = k + 1;
-        while (r < end && a[r] == a[r - 1] + 1 && b[r] == b[r - 1] + 1) ++r;
-        const std::size_t whole = k + (r - k) / 8 * 8;
-        for (std::size_t i = k; i < whole; ++i) order.push_back(std::uint32_t(i - begin));
-        k = r;
-    }
-    for (std::size_t k = begin; k < end;) {
-        std::size_t r = k + 1;
-        while (r < end && a[r] == a[r - 1] + 1 && b[r] == b[r - 1] + 1) ++r;
-        for (std::size_t i = k + (r - k) / 8 * 8; i < r; ++i) order.push_back(std::uint32_t(i - begin));
-        k = r;
-    }
+    // Three passes over the runs: their whole blocks, their remainders of 7 that fit a block
+    // of 7, then the other remainders.
+    const auto runs = [&](auto&& take) {
+        for (std::size_t k = begin; k < end;) {
+            std::size_t r = k + 1;
+            while (r < end && a[r] == a[r - 1] + 1 && b[r] == b[r - 1] + 1) ++r;
+            const std::size_t whole = k + (r - k) / 8 * 8;
+            take(k, whole, r);
+            k = r;
+        }
+    };
+    const auto seven = [&](std::size_t whole, std::size_t r) {
+        return r - whole == 7 && seven_block_fits(a[whole], b[whole], seven_lo, seven_hi);
+    };
+    const auto push = [&](std::size_t from, std::size_t to) {
+        for (std::size_t i = from; i < to; ++i) order.push_back(std::uint32_t(i - begin));
+    };
+    runs([&](std::size_t k, std::size_t whole, std::size_t) { push(k, whole); });
+    runs([&](std::size_t, std::size_t whole, std::size_t r) {
+        if (seven(whole, r)) push(whole, r);
+    });
+    runs([&](std::size_t, std::size_t whole, std::size_t r) {
+        if (!seven(whole, r)) push(whole, r);
+    });
 }
 
 void prepare_links(const P4* x, LinkArrays& l, float inv_h2) {

@@ -42,10 +42,28 @@ struct LinkArrays {
 
 // The order to give links [begin, end) of one colour (ends a[k], b[k]) so the kernel's
 // contiguous path runs without a mispredicted branch per block: whole blocks of 8 links
-// along a row of particles (a = a0 + i, b = b0 + i) first, in their order, then the rest in
-// theirs. order[j] = the index (from begin) of the link that goes j-th.
+// along a row of particles (a = a0 + i, b = b0 + i) first, in their order; then the runs'
+// remainders of exactly 7 links whose block of 7 fits (seven_block_fits with [seven_lo,
+// seven_hi); an empty range: none), then the rest in their order. order[j] = the index
+// (from begin) of the link that goes j-th.
 void runs_first(const std::uint32_t* a, const std::uint32_t* b, std::size_t begin, std::size_t end,
-                std::vector<std::uint32_t>& order);
+                std::vector<std::uint32_t>& order, std::uint32_t seven_lo = 0, std::uint32_t seven_hi = 0);
+
+// Whether 7 links along rows from particles a0 and b0 may be swept as a block of 7 (LinkSpan):
+// a0 + 7 and b0 + 7 lie in [lo, hi), a range of particles that no other thread touches while
+// the block is swept, and the block's a-ends lie 8 or more apart from its b-ends.
+bool seven_block_fits(std::uint32_t a0, std::uint32_t b0, std::uint32_t lo, std::uint32_t hi);
+
+// One colour's links as the layout orders them (runs_first): [begin, sevens) whole blocks of
+// 8 along rows; [sevens, sevens_end) blocks of 7 along rows; [sevens_end, end) the rest. The
+// AVX-512 path sweeps a block of 7 as a block of 8 whose eighth link (particles a0 + 7 and
+// b0 + 7) changes nothing: it loads and stores those records back unchanged, so the layout
+// must keep them in a range no other thread touches (seven_block_fits). Why: a lattice row
+// of N - 1 links ends in 7 links when N is a multiple of 8 (28% of cube-16's links, 18% of
+// cube-24's), and those went through the gathered path at about twice a row block's cost.
+struct LinkSpan {
+    std::size_t begin, sevens, sevens_end, end;
+};
 
 // Fills inv_denom for a substep whose 1 / h^2 is inv_h2 (after the links, their compliances
 // or the substep changed).
@@ -84,6 +102,8 @@ inline std::size_t link_frame_delta_at(std::size_t n) { return n + (128 + 256 - 
 // particle): the vector paths load and store a block of links' particles at once.
 void project_links(const F4* base, F4* delta, LinkArrays& links, float inv_h2, std::size_t begin, std::size_t end,
                    bool with_lambda);
+// The same over one colour's span (its blocks of 7 included).
+void project_links(const F4* base, F4* delta, LinkArrays& links, float inv_h2, const LinkSpan& span, bool with_lambda);
 
 // The kernel's instruction-set paths. All give bit-identical results (the same IEEE
 // operations in the same order); the best one the CPU supports is used.
@@ -92,6 +112,8 @@ LinkKernel best_link_kernel();
 // The same with the path capped at `kernel` (for the tests that the paths agree).
 void project_links(const F4* base, F4* delta, LinkArrays& links, float inv_h2, std::size_t begin, std::size_t end,
                    bool with_lambda, LinkKernel kernel);
+void project_links(const F4* base, F4* delta, LinkArrays& links, float inv_h2, const LinkSpan& span, bool with_lambda,
+                   LinkKernel kernel);
 void enter_link_frame(const P4* x, const std::uint32_t* body_of, const P4* origin, F4* base, std::size_t begin,
                       std::size_t end, LinkKernel kernel);
 void leave_link_frame(P4* x, F4* delta, std::size_t begin, std::size_t end, LinkKernel kernel);

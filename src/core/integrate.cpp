@@ -34,6 +34,20 @@ void velocities_portable(const P4* __restrict x, const P4* __restrict x_prev, Ve
     }
 }
 
+void enter_portable(const P4* __restrict x, const std::uint32_t* __restrict body, const P4* __restrict origin,
+                    F4* __restrict base, std::size_t begin, std::size_t end) {
+    for (std::size_t i = begin; i < end; ++i) {
+        const P4& o = origin[body[i]];
+        base[i] = {float(x[i].x - o.x), float(x[i].y - o.y), float(x[i].z - o.z), x[i].w};
+    }
+}
+
+void advance_portable(const AdvanceArgs& a, std::size_t begin, std::size_t end) {
+    velocities_portable(a.x, a.x_prev, a.v, a.done, a.body, a.factor, begin, end);
+    predict_portable(a.x, a.x_prev, a.v, a.dv, a.h, begin, end);
+    enter_portable(a.x, a.body, a.origin, a.base, begin, end);
+}
+
 #ifdef PBDEFORM_P4_SIMD
 static_assert(sizeof(Vec3) == 12, "8 velocities are 24 floats");
 
@@ -126,6 +140,60 @@ __attribute__((target("avx512f,avx512vl,avx512dq"))) void velocities_avx512(cons
     _mm256_zeroupper();
     velocities_portable(x, x_prev, v, done, body, factor, i, end);
 }
+
+// velocities_avx512, predict_avx512 and the link frame's enter_avx512 for a block of 8 at
+// once: the positions are transposed in once, not three times, and the velocities never go
+// back to memory in between. The same operations lane by lane as the three passes.
+__attribute__((target("avx512f,avx512vl,avx512dq"))) void advance_avx512(const AdvanceArgs& a, std::size_t begin,
+                                                                          std::size_t end) {
+    const __m256 dvx = _mm256_set1_ps(a.dv.x), dvy = _mm256_set1_ps(a.dv.y), dvz = _mm256_set1_ps(a.dv.z);
+    const __m512d hd = _mm512_set1_pd(a.h);
+    // Rows x y z w (8 floats each) to 8 records: records 0-3 from lanes 0-3, 4-7 from 4-7.
+    const __m512i rec_lo = _mm512_setr_epi32(0, 8, 16, 24, 1, 9, 17, 25, 2, 10, 18, 26, 3, 11, 19, 27);
+    const __m512i rec_hi = _mm512_setr_epi32(4, 12, 20, 28, 5, 13, 21, 29, 6, 14, 22, 30, 7, 15, 23, 31);
+    std::uint32_t body = UINT32_MAX;
+    __m512d f = _mm512_setzero_pd(), ox = f, oy = f, oz = f;
+    std::size_t i = begin;
+    for (; i + 8 <= end; i += 8) {
+        std::uint64_t flags;
+        __builtin_memcpy(&flags, a.done + i, sizeof flags);
+        simd::Rows8 p, q;
+        simd::load8_run(a.x + i, p);
+        if (flags != 0 || a.body[i] != a.body[i + 7] || moving(p) != 0xFF) {
+            advance_portable(a, i, i + 8);
+            continue;
+        }
+        if (a.body[i] != body) {
+            body = a.body[i];
+            const P4& o = a.origin[body];
+            f = _mm512_set1_pd(a.factor[body]), ox = _mm512_set1_pd(o.x), oy = _mm512_set1_pd(o.y), oz = _mm512_set1_pd(o.z);
+        }
+        simd::load8_run(a.x_prev + i, q);
+        Vel8 u;
+        u.x = _mm256_add_ps(_mm512_cvtpd_ps(_mm512_mul_pd(_mm512_sub_pd(p.x, q.x), f)), dvx);
+        u.y = _mm256_add_ps(_mm512_cvtpd_ps(_mm512_mul_pd(_mm512_sub_pd(p.y, q.y), f)), dvy);
+        u.z = _mm256_add_ps(_mm512_cvtpd_ps(_mm512_mul_pd(_mm512_sub_pd(p.z, q.z), f)), dvz);
+        const double* src = &a.x[i].x;
+        double* dst = &a.x_prev[i].x;
+        for (int k = 0; k < 4; ++k) _mm512_storeu_pd(dst + 8 * k, _mm512_loadu_pd(src + 8 * k));
+        p.x = _mm512_add_pd(p.x, _mm512_mul_pd(_mm512_cvtps_pd(u.x), hd));
+        p.y = _mm512_add_pd(p.y, _mm512_mul_pd(_mm512_cvtps_pd(u.y), hd));
+        p.z = _mm512_add_pd(p.z, _mm512_mul_pd(_mm512_cvtps_pd(u.z), hd));
+        simd::store8_run(a.x + i, p);
+        store_vel8(a.v + i, u);
+        // The frame's records: float(x - origin) and the inverse mass (the low half of w).
+        const __m256 bx = _mm512_cvtpd_ps(_mm512_sub_pd(p.x, ox)), by = _mm512_cvtpd_ps(_mm512_sub_pd(p.y, oy));
+        const __m256 bz = _mm512_cvtpd_ps(_mm512_sub_pd(p.z, oz));
+        const __m256 bw = _mm256_castsi256_ps(_mm512_cvtepi64_epi32(_mm512_castpd_si512(p.w)));
+        const __m512 xy = _mm512_insertf32x8(_mm512_castps256_ps512(bx), by, 1);
+        const __m512 zw = _mm512_insertf32x8(_mm512_castps256_ps512(bz), bw, 1);
+        float* out = &a.base[i].x;
+        _mm512_storeu_ps(out, _mm512_permutex2var_ps(xy, rec_lo, zw));
+        _mm512_storeu_ps(out + 16, _mm512_permutex2var_ps(xy, rec_hi, zw));
+    }
+    _mm256_zeroupper();
+    advance_portable(a, i, end);
+}
 #endif
 
 }  // namespace
@@ -135,6 +203,13 @@ void predict(P4* x, P4* x_prev, Vec3* v, Vec3 dv, double h, std::size_t begin, s
     if (simd_path && simd::has_avx512()) return predict_avx512(x, x_prev, v, dv, h, begin, end);
 #endif
     predict_portable(x, x_prev, v, dv, h, begin, end);
+}
+
+void advance(const AdvanceArgs& args, std::size_t begin, std::size_t end, bool simd_path) {
+#ifdef PBDEFORM_P4_SIMD
+    if (simd_path && simd::has_avx512()) return advance_avx512(args, begin, end);
+#endif
+    advance_portable(args, begin, end);
 }
 
 void velocities(const P4* x, const P4* x_prev, Vec3* v, std::uint8_t* done, const std::uint32_t* body,

@@ -170,13 +170,15 @@ void World::State::rebuild_links() {
         recs = std::move(sorted), ends_a = std::move(sa), ends_b = std::move(sb);
     }
     // Within a segment: whole blocks of 8 links along a row of particles first (the kernel's
-    // contiguous path), the rest after them (constraints::runs_first).
+    // contiguous path), then blocks of 7 (in a domain, whose ticket alone touches its
+    // particles), the rest after them (constraints::runs_first).
     {
         std::vector<Rec> by_segment = recs;
         for (std::size_t cb = 0; cb < m;) {
             std::size_t ce = cb;
             while (ce < m && recs[ce].segment == recs[cb].segment) ++ce;
-            constraints::runs_first(ends_a.data(), ends_b.data(), cb, ce, order);
+            const auto [lo, hi] = seven_range(recs[cb].segment / colours);
+            constraints::runs_first(ends_a.data(), ends_b.data(), cb, ce, order, lo, hi);
             for (std::size_t k = cb; k < ce; ++k) recs[k] = by_segment[cb + order[k - cb]];
             cb = ce;
         }
@@ -222,18 +224,32 @@ void World::State::rebuild_links() {
     find_segment_tails();
 }
 
+std::pair<std::uint32_t, std::uint32_t> World::State::seven_range(std::size_t group) const {
+    // Domain g is [n g / d, n (g + 1) / d) (domain_of); cross links and undivided colours
+    // are swept by several threads at once: no blocks of 7 there.
+    if (link_domains == 1 || group >= link_domains) return {0, 0};
+    const std::size_t n = x.size();
+    return {std::uint32_t(core::piece_begin(n, group, link_domains)), std::uint32_t(core::piece_begin(n, group + 1, link_domains))};
+}
+
 void World::State::find_segment_tails() {
-    segment_tail.resize(segment_begin.size() - 1);
-    for (std::size_t g = 0; g < segment_tail.size(); ++g) {
+    const std::size_t segments = segment_begin.size() - 1;
+    segment_tail.resize(segments);
+    segment_sevens.resize(segments);
+    const std::size_t colours = segments / link_groups();
+    for (std::size_t g = 0; g < segments; ++g) {
         std::size_t k = segment_begin[g];
         const std::size_t e = segment_begin[g + 1];
-        const auto run = [&](std::size_t i) {
-            for (std::size_t j = 1; j < 8; ++j)
+        const auto run = [&](std::size_t i, std::size_t len) {
+            for (std::size_t j = 1; j < len; ++j)
                 if (links.a[i + j] != links.a[i] + j || links.b[i + j] != links.b[i] + j) return false;
             return true;
         };
-        while (k + 8 <= e && run(k)) k += 8;
+        while (k + 8 <= e && run(k, 8)) k += 8;
         segment_tail[g] = std::uint32_t(k);
+        const auto [lo, hi] = seven_range(colours > 0 ? g / colours : 0);
+        while (k + 7 <= e && run(k, 7) && constraints::seven_block_fits(links.a[k], links.b[k], lo, hi)) k += 7;
+        segment_sevens[g] = std::uint32_t(k);
     }
 }
 
@@ -447,6 +463,12 @@ void World::State::set_link_origins() {
 }
 
 void World::State::particle_pass(std::size_t begin, std::size_t end, bool velocities, bool predict_next) {
+    if (velocities && predict_next && links.size() > 0) {
+        const core::AdvanceArgs args{x.data(), x_prev.data(), v.data(), velocity_final.data(), body_of.data(),
+                                     body_velocity_factor.data(), settings.gravity * step_h, double(step_h),
+                                     body_origin.data(), link_base()};
+        return core::advance(args, begin, end);
+    }
     // In blocks that stay in L1 between the loops.
     for (std::size_t b = begin; b < end; b += 256) {
         const std::size_t e = std::min(b + 256, end);
@@ -468,7 +490,9 @@ void World::State::sweep_group(std::size_t g, bool backwards, float inv_h2, bool
     for (std::size_t i = 0; i < colours; ++i) {
         const std::uint32_t c = colour_order[backwards ? colours - 1 - i : i];
         // One call: the whole blocks come first, so the kernel's blocks are the same.
-        constraints::project_links(link_base(), link_delta(), links, inv_h2, seg[c], seg[c + 1], with_lambda);
+        const std::size_t si = g * colours + c;
+        constraints::project_links(link_base(), link_delta(), links, inv_h2,
+                                   {seg[c], segment_tail[si], segment_sevens[si], seg[c + 1]}, with_lambda);
     }
 }
 

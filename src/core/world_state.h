@@ -9,6 +9,7 @@
 #include <memory>
 #include <stdexcept>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "collision/colliders.h"
@@ -154,9 +155,13 @@ struct World::State {
     std::vector<std::uint32_t> slot_local;
     void rebuild_slot_local();
     // Per segment: where its whole row blocks end (the kernel's contiguous path; a hint for
-    // cutting a colour between workers, derived from the layout).
-    std::vector<std::uint32_t> segment_tail;
+    // cutting a colour between workers), and where its blocks of 7 end (constraints::LinkSpan),
+    // both derived from the layout.
+    std::vector<std::uint32_t> segment_tail, segment_sevens;
     void find_segment_tails();
+    // The particles the blocks of 7 of segment group `group` may load and store back: its
+    // domain's, or none (an empty range).
+    std::pair<std::uint32_t, std::uint32_t> seven_range(std::size_t group) const;
     // Sweeps colours of segment group g in the substep's order (backwards: reversed).
     void sweep_group(std::size_t g, bool backwards, float inv_h2, bool with_lambda);
     // Takes the slots in broken_scratch out of the layout, in place; records their events.
