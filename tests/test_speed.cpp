@@ -263,23 +263,37 @@ TEST(RigidCandidates, VectorPathListsTheSameParticles) {
 // The prediction and velocity passes: the AVX-512 path gives the portable loop's bits
 // (pinned particles, contact particles whose velocity was taken, two bodies meeting inside
 // a block of 8, a range with a tail).
-TEST(IntegratePasses, VectorPathGivesThePortableBits) {
-    std::mt19937 rng(5);
+// Particles for the integration passes: pinned ones, contact particles whose velocity was
+// taken (done), two bodies meeting inside a block of 8.
+struct PassCase {
+    std::vector<P4> x, x_prev;
+    std::vector<Vec3> v;
+    std::vector<std::uint8_t> done;
+    std::vector<std::uint32_t> body;
+    double factor[2] = {600.0 * 0.999, 600.0};
+};
+
+PassCase pass_case(unsigned seed) {
+    std::mt19937 rng(seed);
     std::uniform_real_distribution<float> u(-1, 1);
     const std::size_t n = 1005;
-    std::vector<P4> x(n), x_prev(n);
-    std::vector<Vec3> v(n);
-    std::vector<std::uint8_t> done(n);
-    std::vector<std::uint32_t> body(n);
+    PassCase c{std::vector<P4>(n), std::vector<P4>(n), std::vector<Vec3>(n), std::vector<std::uint8_t>(n),
+               std::vector<std::uint32_t>(n)};
     for (std::size_t i = 0; i < n; ++i) {
-        x[i] = {1000 + u(rng), u(rng), 3 * u(rng), i % 53 == 0 ? 0.0f : 1 + u(rng) * u(rng), 0};
-        x_prev[i] = x[i];
-        x_prev[i].x -= 0.01 * u(rng), x_prev[i].y -= 0.01 * u(rng), x_prev[i].z -= 0.01 * u(rng);
-        v[i] = {u(rng), u(rng), u(rng)};
-        done[i] = i % 37 == 0;
-        body[i] = i < 501 ? 0 : 1;
+        c.x[i] = {1000 + u(rng), u(rng), 3 * u(rng), i % 53 == 0 ? 0.0f : 1 + u(rng) * u(rng), 0};
+        c.x_prev[i] = c.x[i];
+        c.x_prev[i].x -= 0.01 * u(rng), c.x_prev[i].y -= 0.01 * u(rng), c.x_prev[i].z -= 0.01 * u(rng);
+        c.v[i] = {u(rng), u(rng), u(rng)};
+        c.done[i] = i % 37 == 0;
+        c.body[i] = i < 501 ? 0 : 1;
     }
-    const double factor[2] = {600.0 * 0.999, 600.0};
+    return c;
+}
+
+TEST(IntegratePasses, VectorPathGivesThePortableBits) {
+    const PassCase c = pass_case(5);
+    const auto& [x, x_prev, v, done, body, factor] = c;
+    const std::size_t n = x.size();
     for (auto [b, e] : {std::pair<std::size_t, std::size_t>{0, n}, {3, 1000}}) {
         auto xs = x, ps = x_prev, xp = x, pp = x_prev;
         auto vs = v, vp = v;
@@ -301,22 +315,9 @@ TEST(IntegratePasses, VectorPathGivesThePortableBits) {
 // prediction and the link frame's entry one after the other, on both paths (pinned and
 // contact particles, two bodies meeting inside a block of 8, tails).
 TEST(IntegratePasses, FusedPassGivesTheThreePassesBits) {
-    std::mt19937 rng(9);
-    std::uniform_real_distribution<float> u(-1, 1);
-    const std::size_t n = 1005;
-    std::vector<P4> x(n), x_prev(n);
-    std::vector<Vec3> v(n);
-    std::vector<std::uint8_t> done(n);
-    std::vector<std::uint32_t> body(n);
-    for (std::size_t i = 0; i < n; ++i) {
-        x[i] = {1000 + u(rng), u(rng), 3 * u(rng), i % 53 == 0 ? 0.0f : 1 + u(rng) * u(rng), 0};
-        x_prev[i] = x[i];
-        x_prev[i].x -= 0.01 * u(rng), x_prev[i].y -= 0.01 * u(rng), x_prev[i].z -= 0.01 * u(rng);
-        v[i] = {u(rng), u(rng), u(rng)};
-        done[i] = i % 37 == 0;
-        body[i] = i < 501 ? 0 : 1;
-    }
-    const double factor[2] = {600.0 * 0.999, 600.0};
+    const PassCase c = pass_case(9);
+    const auto& [x, x_prev, v, done, body, factor] = c;
+    const std::size_t n = x.size();
     const P4 origin[2] = {x[250], x[700]};
     const Vec3 dv{0, -9.81f / 600, 0};
     for (auto [b, e] : {std::pair<std::size_t, std::size_t>{0, n}, {3, 1000}}) {
