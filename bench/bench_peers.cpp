@@ -324,6 +324,38 @@ void BM_PairedHit(benchmark::State& state) {
 }
 #endif
 
+// One thread against two in one run: the same scene in two worlds, one on the calling thread
+// and one on two workers, their frames alternated in blocks of 10, so both sample the same
+// phases of the shared host (BM_PbdeformHit's /1 and /2 runs apart can land in different
+// ones). The worlds' results are the same bits; the counter `speedup` is the one-thread
+// world's time over the two-thread world's.
+void BM_PairedThreads(benchmark::State& state) {
+    const int n = int(state.range(0));
+    const Scene scene = make_scene(n);
+    constexpr int kBlock = 10;
+    const std::unique_ptr<TaskExecutor> exec = make_tbb_executor(2);
+    double one = 0, two = 0;
+    for (auto _ : state) {
+        PbdeformRun serial(scene, nullptr), parallel(scene, exec.get());
+        double run = 0;
+        for (int f0 = 0; f0 < kFrames; f0 += kBlock) {
+            for (int turn = 0; turn < 2; ++turn) {
+                const bool serial_now = (turn == 0) == ((f0 / kBlock) % 2 == 0);
+                for (int f = f0; f < std::min(f0 + kBlock, kFrames); ++f) {
+                    const double t = serial_now ? serial.step() : parallel.step();
+                    (serial_now ? one : two) += t;
+                    run += t;
+                }
+            }
+        }
+        state.SetIterationTime(run);
+    }
+    const double frames = double(state.iterations()) * kFrames;
+    state.counters["one_thread_ms"] = one * 1e3 / frames;
+    state.counters["two_threads_ms"] = two * 1e3 / frames;
+    state.counters["speedup"] = one / two;
+}
+
 // What the machine gives two threads right now. Argument 0: a compute loop (no memory
 // traffic) on one thread, then the same on two at once: 2 means two whole cores. 1: one
 // streaming pass over 4 MB (a cube-24 step's working set, past each core's L2) on one
@@ -392,4 +424,5 @@ BENCHMARK(BM_PbdeformHit)->ArgsProduct({{10, 16, 24, 32, 48}, {1, 2}})->Iteratio
 BENCHMARK(BM_BulletHit)->Arg(10)->Arg(16)->Arg(24)->Iterations(1)->UseManualTime()->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_PairedHit)->Arg(16)->Arg(24)->Iterations(1)->UseManualTime()->Unit(benchmark::kMillisecond);
 #endif
+BENCHMARK(BM_PairedThreads)->Arg(24)->Arg(48)->Iterations(1)->UseManualTime()->Unit(benchmark::kMillisecond);
 BENCHMARK_MAIN();

@@ -88,7 +88,8 @@ if peers:
         if name.startswith("BM_BulletHit"):
             bullet_ns[args(name)[0]] = statistics.median(r["ns_per_link"] for r in v)
     paired = {k: v for k, v in peers.items() if k[1].startswith("BM_PairedHit")}
-    for k in paired:
+    paired_threads = {k: v for k, v in peers.items() if k[1].startswith("BM_PairedThreads")}
+    for k in list(paired) + list(paired_threads):
         del peers[k]
     rows = []
     for (f, name), v in peers.items():
@@ -138,6 +139,16 @@ if peers:
         if (n, 1) in med and (n, 2) in med:
             one, two = med[(n, 1)], med[(n, 2)]
             print(f"| cube-{n} | {one[0]:.2f} | {two[0]:.2f} | {one[0] / two[0]:.2f}x | {one[2] / two[3]:.2f}-{one[3] / two[2]:.2f}x |")
+    if paired_threads:
+        print("\nPaired (BM_PairedThreads): a one-thread and a two-thread world in one run, their frames alternated in")
+        print("blocks of 10, so both run in the same phases of the host (median (min-max) over the repetitions).\n")
+        print("| scene | 1 thread ms | 2 threads ms | speedup |")
+        print("|---|---|---|---|")
+        for (f, name), v in sorted(paired_threads.items(), key=lambda kv: args(kv[0][1])[0]):
+            one, _ = spread([r["one_thread_ms"] for r in v], "%.2f")
+            two, _ = spread([r["two_threads_ms"] for r in v], "%.2f")
+            sp, _ = spread([r["speedup"] for r in v], "%.2fx")
+            print(f"| cube-{args(name)[0]} | {one} | {two} | {sp} |")
     print("\n### Scaling (pbdeform, one thread)\n")
     pts = sorted((m[1], m[0]) for (n, t), m in med.items() if t == 1)
     if len(pts) >= 2:
