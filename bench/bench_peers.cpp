@@ -140,6 +140,25 @@ struct PbdeformRun {
     }
 };
 
+// Two runs' frames alternated in blocks of 10, whichever went second going first in the next
+// block: both then sample the same phases of a shared host, which moves whole runs by up to
+// 1.5x. Adds each run's step times to its total; returns the two together.
+template <class A, class B>
+double alternate_frames(A& a, B& b, double& a_total, double& b_total) {
+    constexpr int kBlock = 10;
+    double run = 0;
+    for (int f0 = 0; f0 < kFrames; f0 += kBlock)
+        for (int turn = 0; turn < 2; ++turn) {
+            const bool a_now = (turn == 0) == ((f0 / kBlock) % 2 == 0);
+            for (int f = f0; f < std::min(f0 + kBlock, kFrames); ++f) {
+                const double t = a_now ? a.step() : b.step();
+                (a_now ? a_total : b_total) += t;
+                run += t;
+            }
+        }
+    return run;
+}
+
 void BM_PbdeformHit(benchmark::State& state) {
     const int n = int(state.range(0)), threads = int(state.range(1));
     const Scene scene = make_scene(n);
@@ -287,31 +306,17 @@ void BM_BulletHit(benchmark::State& state) {
     report(state, total, cpu, particles, links, kBulletIterations, sv);
 }
 
-// Both engines in one run, their frames alternated in blocks of 10 (whichever went second
-// goes first in the next block): both then run in the same phases of a shared host, which
-// moves whole runs by up to 1.5x. Counters: each engine's ns per link projection over the
-// run, and their ratio.
+// Both engines in one run, their frames alternated (alternate_frames). Counters: each
+// engine's ns per link projection over the run, and their ratio.
 void BM_PairedHit(benchmark::State& state) {
     const int n = int(state.range(0));
     const Scene scene = make_scene(n);
-    constexpr int kBlock = 10;
     double ours = 0, theirs = 0;
     std::size_t links = 0;
     for (auto _ : state) {
         PbdeformRun p(scene, nullptr);
         BulletRun b(scene);
-        double run = 0;
-        for (int f0 = 0; f0 < kFrames; f0 += kBlock) {
-            for (int turn = 0; turn < 2; ++turn) {
-                const bool pbdeform_now = (turn == 0) == ((f0 / kBlock) % 2 == 0);
-                for (int f = f0; f < std::min(f0 + kBlock, kFrames); ++f) {
-                    const double t = pbdeform_now ? p.step() : b.step();
-                    (pbdeform_now ? ours : theirs) += t;
-                    run += t;
-                }
-            }
-        }
-        state.SetIterationTime(run);
+        state.SetIterationTime(alternate_frames(p, b, ours, theirs));
         links = p.w.link_count();
     }
     const double frames = double(state.iterations()) * kFrames;
@@ -325,30 +330,18 @@ void BM_PairedHit(benchmark::State& state) {
 #endif
 
 // One thread against two in one run: the same scene in two worlds, one on the calling thread
-// and one on two workers, their frames alternated in blocks of 10, so both sample the same
-// phases of the shared host (BM_PbdeformHit's /1 and /2 runs apart can land in different
-// ones). The worlds' results are the same bits; the counter `speedup` is the one-thread
-// world's time over the two-thread world's.
+// and one on two workers, their frames alternated (alternate_frames), so both sample the
+// same phases of the shared host (BM_PbdeformHit's /1 and /2 runs apart can land in
+// different ones). The worlds' results are the same bits; the counter `speedup` is the
+// one-thread world's time over the two-thread world's.
 void BM_PairedThreads(benchmark::State& state) {
     const int n = int(state.range(0));
     const Scene scene = make_scene(n);
-    constexpr int kBlock = 10;
     const std::unique_ptr<TaskExecutor> exec = make_tbb_executor(2);
     double one = 0, two = 0;
     for (auto _ : state) {
         PbdeformRun serial(scene, nullptr), parallel(scene, exec.get());
-        double run = 0;
-        for (int f0 = 0; f0 < kFrames; f0 += kBlock) {
-            for (int turn = 0; turn < 2; ++turn) {
-                const bool serial_now = (turn == 0) == ((f0 / kBlock) % 2 == 0);
-                for (int f = f0; f < std::min(f0 + kBlock, kFrames); ++f) {
-                    const double t = serial_now ? serial.step() : parallel.step();
-                    (serial_now ? one : two) += t;
-                    run += t;
-                }
-            }
-        }
-        state.SetIterationTime(run);
+        state.SetIterationTime(alternate_frames(serial, parallel, one, two));
     }
     const double frames = double(state.iterations()) * kFrames;
     state.counters["one_thread_ms"] = one * 1e3 / frames;

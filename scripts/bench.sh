@@ -67,6 +67,15 @@ for (f, name), v in list(runs.items()):
 def args(name):  # BM_X/24/2/iterations:1/manual_time -> [24, 2]
     return [int(p) for p in name.split("/")[1:] if p.isdigit()]
 
+def paired_table(intro, header, runs_by_name, columns):
+    # A paired benchmark's table: one row per scene, each column a counter's median (min-max).
+    print("\n" + intro + "\n")
+    print("| scene | " + " | ".join(header) + " |")
+    print("|---" * (len(header) + 1) + "|")
+    for (f, name), v in sorted(runs_by_name.items(), key=lambda kv: args(kv[0][1])[0]):
+        cells = [spread([r[key] for r in v], fmt)[0] for key, fmt in columns]
+        print(f"| cube-{args(name)[0]} | " + " | ".join(cells) + " |")
+
 print("# Benchmark results\n")
 print(f"Written by `scripts/bench.sh`. Machine: {cpu}, {cores} cores ({flags.strip()}; link kernel path: {kernel}).")
 print(f"Load average before / after the run: {load0} / {load1} (a shared machine: other builds inflate wall times;")
@@ -107,15 +116,10 @@ if peers:
     for r in sorted(rows):
         print(r[3])
     if paired:
-        print("\nPaired: both engines in one run, their frames alternated in blocks of 10, so both run in the same")
-        print("phases of the host (one thread each; median (min-max) over the repetitions).\n")
-        print("| scene | pbdeform ns per link | Bullet ns per link | ratio |")
-        print("|---|---|---|---|")
-        for (f, name), v in sorted(paired.items(), key=lambda kv: args(kv[0][1])[0]):
-            ours, _ = spread([r["ns_per_link"] for r in v], "%.2f")
-            theirs, _ = spread([r["bullet_ns_per_link"] for r in v], "%.2f")
-            ratio, _ = spread([r["ratio"] for r in v], "%.1fx")
-            print(f"| cube-{args(name)[0]} | {ours} | {theirs} | {ratio} |")
+        paired_table("Paired: both engines in one run, their frames alternated in blocks of 10, so both run in the same\n"
+                     "phases of the host (one thread each; median (min-max) over the repetitions).",
+                     ["pbdeform ns per link", "Bullet ns per link", "ratio"], paired,
+                     [("ns_per_link", "%.2f"), ("bullet_ns_per_link", "%.2f"), ("ratio", "%.1fx")])
 
     # Thread speedup and scaling, from the medians.
     med = {}
@@ -140,15 +144,10 @@ if peers:
             one, two = med[(n, 1)], med[(n, 2)]
             print(f"| cube-{n} | {one[0]:.2f} | {two[0]:.2f} | {one[0] / two[0]:.2f}x | {one[2] / two[3]:.2f}-{one[3] / two[2]:.2f}x |")
     if paired_threads:
-        print("\nPaired (BM_PairedThreads): a one-thread and a two-thread world in one run, their frames alternated in")
-        print("blocks of 10, so both run in the same phases of the host (median (min-max) over the repetitions).\n")
-        print("| scene | 1 thread ms | 2 threads ms | speedup |")
-        print("|---|---|---|---|")
-        for (f, name), v in sorted(paired_threads.items(), key=lambda kv: args(kv[0][1])[0]):
-            one, _ = spread([r["one_thread_ms"] for r in v], "%.2f")
-            two, _ = spread([r["two_threads_ms"] for r in v], "%.2f")
-            sp, _ = spread([r["speedup"] for r in v], "%.2fx")
-            print(f"| cube-{args(name)[0]} | {one} | {two} | {sp} |")
+        paired_table("Paired (BM_PairedThreads): a one-thread and a two-thread world in one run, their frames alternated in\n"
+                     "blocks of 10, so both run in the same phases of the host (median (min-max) over the repetitions).",
+                     ["1 thread ms", "2 threads ms", "speedup"], paired_threads,
+                     [("one_thread_ms", "%.2f"), ("two_threads_ms", "%.2f"), ("speedup", "%.2fx")])
     print("\n### Scaling (pbdeform, one thread)\n")
     pts = sorted((m[1], m[0]) for (n, t), m in med.items() if t == 1)
     if len(pts) >= 2:
