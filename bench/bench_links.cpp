@@ -60,21 +60,9 @@ Sweep make_sweep(int n) {
     }
     for (std::size_t i = 1; i < s.colour_begin.size(); ++i)
         s.colour_begin[i] = std::max(s.colour_begin[i], s.colour_begin[i - 1]);
-    const auto run = [&](std::size_t k, std::size_t len) {
-        for (std::size_t j = 1; j < len; ++j)
-            if (s.links.a[k + j] != s.links.a[k] + j || s.links.b[k + j] != s.links.b[k] + j) return false;
-        return true;
-    };
-    for (std::size_t col = 0; col + 1 < s.colour_begin.size(); ++col) {
-        const std::size_t cb = s.colour_begin[col], ce = s.colour_begin[col + 1];
-        std::size_t k = cb;
-        while (k + 8 <= ce && run(k, 8)) k += 8;
-        const std::size_t tail = k;
-        while (k + 7 <= ce && run(k, 7) &&
-               constraints::seven_block_fits(s.links.a[k], s.links.b[k], 0, std::uint32_t(s.x.size())))
-            k += 7;
-        s.spans.push_back({cb, tail, k, ce});
-    }
+    for (std::size_t col = 0; col + 1 < s.colour_begin.size(); ++col)
+        s.spans.push_back(constraints::link_span(s.links.a.data(), s.links.b.data(), s.colour_begin[col],
+                                                 s.colour_begin[col + 1], 0, std::uint32_t(s.x.size())));
     constraints::prepare_links(s.x.data(), s.links, 3.6e5f);
     return s;
 }

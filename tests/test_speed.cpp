@@ -132,17 +132,8 @@ TEST(LinkKernel, BlocksOfSevenGiveThePlainSweepsBits) {
                 l.a[to] = old.a[from], l.b[to] = old.b[from], l.rest[to] = old.rest[from];
                 l.compliance[to] = old.compliance[from], l.lambda[to] = old.lambda[from], l.inv_denom[to] = old.inv_denom[from];
             }
-            const auto run = [&](std::size_t k, std::size_t len) {
-                for (std::size_t j = 1; j < len; ++j)
-                    if (l.a[k + j] != l.a[k] + j || l.b[k + j] != l.b[k] + j) return false;
-                return true;
-            };
-            std::size_t k = cb;
-            while (k + 8 <= ce && run(k, 8)) k += 8;
-            const std::size_t tail = k;
-            while (k + 7 <= ce && run(k, 7) && constraints::seven_block_fits(l.a[k], l.b[k], 0, std::uint32_t(n))) k += 7;
-            spans.push_back({cb, tail, k, ce});
-            sevens += k - tail;
+            spans.push_back(constraints::link_span(l.a.data(), l.b.data(), cb, ce, 0, std::uint32_t(n)));
+            sevens += spans.back().sevens_end - spans.back().sevens;
         }
     }
     EXPECT_GT(sevens, start.links.size() / 5);  // rows of 15 links: 7 in 15 of those rows' links

@@ -401,6 +401,20 @@ bool seven_block_fits(std::uint32_t a0, std::uint32_t b0, std::uint32_t lo, std:
     return inside(a0) && inside(b0) && (a0 >= b0 ? a0 - b0 : b0 - a0) >= 8;
 }
 
+LinkSpan link_span(const std::uint32_t* a, const std::uint32_t* b, std::size_t begin, std::size_t end,
+                   std::uint32_t seven_lo, std::uint32_t seven_hi) {
+    const auto run = [&](std::size_t k, std::size_t len) {
+        for (std::size_t j = 1; j < len; ++j)
+            if (a[k + j] != a[k] + j || b[k + j] != b[k] + j) return false;
+        return true;
+    };
+    std::size_t k = begin;
+    while (k + 8 <= end && run(k, 8)) k += 8;
+    const std::size_t whole_end = k;
+    while (k + 7 <= end && run(k, 7) && seven_block_fits(a[k], b[k], seven_lo, seven_hi)) k += 7;
+    return {begin, whole_end, k, end};
+}
+
 void runs_first(const std::uint32_t* a, const std::uint32_t* b, std::size_t begin, std::size_t end,
                 std::vector<std::uint32_t>& order, std::uint32_t seven_lo, std::uint32_t seven_hi) {
     order.clear();

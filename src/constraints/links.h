@@ -65,6 +65,12 @@ struct LinkSpan {
     std::size_t begin, sevens, sevens_end, end;
 };
 
+// The span of links [begin, end) of one colour as runs_first laid them out: its whole row
+// blocks, then its blocks of 7 that fit [seven_lo, seven_hi) (seven_block_fits), checked
+// against the ends, so a layout that changed since (links snapped) gives a valid span.
+LinkSpan link_span(const std::uint32_t* a, const std::uint32_t* b, std::size_t begin, std::size_t end,
+                   std::uint32_t seven_lo, std::uint32_t seven_hi);
+
 // Fills inv_denom for a substep whose 1 / h^2 is inv_h2 (after the links, their compliances
 // or the substep changed).
 void prepare_links(const P4* x, LinkArrays& links, float inv_h2);

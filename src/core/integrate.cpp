@@ -1,5 +1,6 @@
 #include "core/integrate.h"
 
+#include "constraints/links.h"
 #include "core/p4_simd.h"
 
 namespace pbdeform::core {
@@ -34,18 +35,10 @@ void velocities_portable(const P4* __restrict x, const P4* __restrict x_prev, Ve
     }
 }
 
-void enter_portable(const P4* __restrict x, const std::uint32_t* __restrict body, const P4* __restrict origin,
-                    F4* __restrict base, std::size_t begin, std::size_t end) {
-    for (std::size_t i = begin; i < end; ++i) {
-        const P4& o = origin[body[i]];
-        base[i] = {float(x[i].x - o.x), float(x[i].y - o.y), float(x[i].z - o.z), x[i].w};
-    }
-}
-
 void advance_portable(const AdvanceArgs& a, std::size_t begin, std::size_t end) {
     velocities_portable(a.x, a.x_prev, a.v, a.done, a.body, a.factor, begin, end);
     predict_portable(a.x, a.x_prev, a.v, a.dv, a.h, begin, end);
-    enter_portable(a.x, a.body, a.origin, a.base, begin, end);
+    constraints::enter_link_frame(a.x, a.body, a.origin, a.base, begin, end, constraints::LinkKernel::scalar);
 }
 
 #ifdef PBDEFORM_P4_SIMD

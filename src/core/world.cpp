@@ -238,18 +238,10 @@ void World::State::find_segment_tails() {
     segment_sevens.resize(segments);
     const std::size_t colours = segments / link_groups();
     for (std::size_t g = 0; g < segments; ++g) {
-        std::size_t k = segment_begin[g];
-        const std::size_t e = segment_begin[g + 1];
-        const auto run = [&](std::size_t i, std::size_t len) {
-            for (std::size_t j = 1; j < len; ++j)
-                if (links.a[i + j] != links.a[i] + j || links.b[i + j] != links.b[i] + j) return false;
-            return true;
-        };
-        while (k + 8 <= e && run(k, 8)) k += 8;
-        segment_tail[g] = std::uint32_t(k);
         const auto [lo, hi] = seven_range(colours > 0 ? g / colours : 0);
-        while (k + 7 <= e && run(k, 7) && constraints::seven_block_fits(links.a[k], links.b[k], lo, hi)) k += 7;
-        segment_sevens[g] = std::uint32_t(k);
+        const constraints::LinkSpan span =
+            constraints::link_span(links.a.data(), links.b.data(), segment_begin[g], segment_begin[g + 1], lo, hi);
+        segment_tail[g] = std::uint32_t(span.sevens), segment_sevens[g] = std::uint32_t(span.sevens_end);
     }
 }
 
