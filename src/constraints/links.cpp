@@ -242,74 +242,215 @@ PBDEFORM_AVX512 void leave_avx512(P4* x, F4* delta, std::size_t begin, std::size
     _mm256_zeroupper();
 }
 
-// 8 links per step with AVX2: records loaded 128 bits at a time, links j and j + 4 in one
-// 256-bit register, transposed within its two halves: lane j then holds link j.
-struct Rows4x2 {
-    __m256 x, y, z, w;
-};
+// AVX2: blocks of 8 links, two at a time. Each link's vector d = (a - b) + (p - q) is
+// formed on the records as stored (two per register), and only d goes into x, y, z lanes for
+// the lengths; the steps come back to the records by in-lane broadcasts, and the w lanes take
+// -0 or +0 (x + -0 and x - +0 are x, bit for bit). About half the shuffles of transposing
+// every record. Two blocks go through each stage together because one block is a chain of
+// dependent operations (loads, square root, division, stores) longer than the core's
+// floating-point window: one at a time ran at 80 cycles a block on the Zen 2 measured, two
+// at 45 (bench_links: 5.7 -> 3.5 ns a link at cube-24).
+// The kinds of block: a run (links k..k+7 join particles a0..a0+7 to b0..b0+7; register j
+// holds records 2j and 2j+1, so lanes hold links 0 2 4 6 | 1 3 5 7), a block of 7 (a run of
+// 7 and the records a0+7 and b0+7, loaded and stored back unchanged), and a gathered block
+// (register j holds the records of links j and j+4: lanes in link order).
+enum class Block { gathered, run, seven };
 
-__attribute__((target("avx2"))) inline __m256 pair(const F4* p, std::uint32_t lo, std::uint32_t hi) {
-    return _mm256_insertf128_ps(_mm256_castps128_ps256(_mm_load_ps(&p[lo].x)), _mm_load_ps(&p[hi].x), 1);
+#define PBDEFORM_AVX2 __attribute__((target("avx2")))
+
+PBDEFORM_AVX2 inline bool is_run_avx2(const std::uint32_t* ia, const std::uint32_t* ib, bool seven) {
+    const __m256i step = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+    // A block of 7 reads only its 7 entries.
+    const __m256i m = seven ? _mm256_setr_epi32(-1, -1, -1, -1, -1, -1, -1, 0) : _mm256_set1_epi32(-1);
+    const __m256i ea = _mm256_add_epi32(_mm256_set1_epi32(int(ia[0])), step);
+    const __m256i eb = _mm256_add_epi32(_mm256_set1_epi32(int(ib[0])), step);
+    const __m256i c = _mm256_and_si256(_mm256_cmpeq_epi32(_mm256_maskload_epi32(reinterpret_cast<const int*>(ia), m), ea),
+                                       _mm256_cmpeq_epi32(_mm256_maskload_epi32(reinterpret_cast<const int*>(ib), m), eb));
+    return (_mm256_movemask_ps(_mm256_castsi256_ps(c)) | (seven ? 0x80 : 0)) == 0xFF;
 }
 
-__attribute__((target("avx2"))) inline void load8_avx2(const F4* p, const std::uint32_t* i, Rows4x2& r) {
-    const __m256 r0 = pair(p, i[0], i[4]), r1 = pair(p, i[1], i[5]), r2 = pair(p, i[2], i[6]), r3 = pair(p, i[3], i[7]);
-    const __m256 t0 = _mm256_unpacklo_ps(r0, r1), t1 = _mm256_unpackhi_ps(r0, r1);  // x0 x1 y0 y1, z0 z1 w0 w1
-    const __m256 t2 = _mm256_unpacklo_ps(r2, r3), t3 = _mm256_unpackhi_ps(r2, r3);
-    r.x = _mm256_shuffle_ps(t0, t2, 0x44), r.y = _mm256_shuffle_ps(t0, t2, 0xEE);
-    r.z = _mm256_shuffle_ps(t1, t3, 0x44), r.w = _mm256_shuffle_ps(t1, t3, 0xEE);
+// Per-link values in the block's lane order (a block of 7: 7 entries read, lane 7 zero).
+template <Block K>
+PBDEFORM_AVX2 inline __m256 link_lanes(const float* f) {
+    const __m256i runs = _mm256_setr_epi32(0, 2, 4, 6, 1, 3, 5, 7);
+    if constexpr (K == Block::seven)
+        return _mm256_permutevar8x32_ps(_mm256_maskload_ps(f, _mm256_setr_epi32(-1, -1, -1, -1, -1, -1, -1, 0)), runs);
+    else if constexpr (K == Block::run)
+        return _mm256_permutevar8x32_ps(_mm256_loadu_ps(f), runs);
+    else
+        return _mm256_loadu_ps(f);
 }
 
-__attribute__((target("avx2"))) inline void store8_avx2(F4* p, const std::uint32_t* i, const Rows4x2& r) {
-    const __m256 t0 = _mm256_unpacklo_ps(r.x, r.y), t1 = _mm256_unpackhi_ps(r.x, r.y);  // x0 y0 x1 y1, x2 y2 x3 y3
-    const __m256 t2 = _mm256_unpacklo_ps(r.z, r.w), t3 = _mm256_unpackhi_ps(r.z, r.w);
-    const __m256 r0 = _mm256_shuffle_ps(t0, t2, 0x44), r1 = _mm256_shuffle_ps(t0, t2, 0xEE);
-    const __m256 r2 = _mm256_shuffle_ps(t1, t3, 0x44), r3 = _mm256_shuffle_ps(t1, t3, 0xEE);
-    _mm_store_ps(&p[i[0]].x, _mm256_castps256_ps128(r0)), _mm_store_ps(&p[i[4]].x, _mm256_extractf128_ps(r0, 1));
-    _mm_store_ps(&p[i[1]].x, _mm256_castps256_ps128(r1)), _mm_store_ps(&p[i[5]].x, _mm256_extractf128_ps(r1, 1));
-    _mm_store_ps(&p[i[2]].x, _mm256_castps256_ps128(r2)), _mm_store_ps(&p[i[6]].x, _mm256_extractf128_ps(r2, 1));
-    _mm_store_ps(&p[i[3]].x, _mm256_castps256_ps128(r3)), _mm_store_ps(&p[i[7]].x, _mm256_extractf128_ps(r3, 1));
+template <Block K>
+PBDEFORM_AVX2 inline void store_link_lanes(float* f, __m256 v) {
+    const __m256i back = _mm256_setr_epi32(0, 4, 1, 5, 2, 6, 3, 7);
+    if constexpr (K == Block::seven)
+        _mm256_maskstore_ps(f, _mm256_setr_epi32(-1, -1, -1, -1, -1, -1, -1, 0), _mm256_permutevar8x32_ps(v, back));
+    else if constexpr (K == Block::run)
+        _mm256_storeu_ps(f, _mm256_permutevar8x32_ps(v, back));
+    else
+        _mm256_storeu_ps(f, v);
+}
+
+// Register j of a block's records in `p` (see Block).
+template <Block K>
+PBDEFORM_AVX2 inline __m256 pair_records(const F4* p, const std::uint32_t* idx, int j) {
+    if constexpr (K == Block::gathered)
+        return _mm256_insertf128_ps(_mm256_castps128_ps256(_mm_load_ps(&p[idx[j]].x)), _mm_load_ps(&p[idx[j + 4]].x), 1);
+    else
+        return _mm256_loadu_ps(&p[idx[0]].x + 8 * j);
+}
+
+template <Block K>
+PBDEFORM_AVX2 inline void store_pair_records(F4* p, const std::uint32_t* idx, int j, __m256 r) {
+    if constexpr (K == Block::gathered) {
+        _mm_store_ps(&p[idx[j]].x, _mm256_castps256_ps128(r));
+        _mm_store_ps(&p[idx[j + 4]].x, _mm256_extractf128_ps(r, 1));
+    } else {
+        _mm256_storeu_ps(&p[idx[0]].x + 8 * j, r);
+    }
+}
+
+// H blocks of kind K at links k[0], k[1], ...: each stage for all H before the next.
+template <bool kLambda, Block K, int H>
+PBDEFORM_AVX2 __attribute__((always_inline)) inline void blocks_avx2(const F4* __restrict base, F4* __restrict delta,
+                                                                    const std::uint32_t* __restrict ia,
+                                                                    const std::uint32_t* __restrict ib,
+                                                                    const float* __restrict rest,
+                                                                    const float* __restrict alpha,
+                                                                    const float* __restrict inv_denom,
+                                                                    float* __restrict lambda, __m256 vinv_h2,
+                                                                    const std::size_t (&k)[H]) {
+    const __m256 one = _mm256_set1_ps(1.0f), tiny = _mm256_set1_ps(1e-12f), sign = _mm256_set1_ps(-0.0f);
+    __m256 d[H][4], wa[H], wb[H], len[H], sp[H], sq[H];
+#pragma GCC unroll 4
+    for (int h = 0; h < H; ++h) {
+        const std::uint32_t *a = ia + k[h], *b = ib + k[h];
+        __m256 ra[4], rb[4];
+#pragma GCC unroll 4
+        for (int j = 0; j < 4; ++j) {
+            ra[j] = pair_records<K>(base, a, j), rb[j] = pair_records<K>(base, b, j);
+            d[h][j] = _mm256_add_ps(_mm256_sub_ps(ra[j], rb[j]),
+                                    _mm256_sub_ps(pair_records<K>(delta, a, j), pair_records<K>(delta, b, j)));
+        }
+        wa[h] = _mm256_shuffle_ps(_mm256_unpackhi_ps(ra[0], ra[1]), _mm256_unpackhi_ps(ra[2], ra[3]), 0xEE);
+        wb[h] = _mm256_shuffle_ps(_mm256_unpackhi_ps(rb[0], rb[1]), _mm256_unpackhi_ps(rb[2], rb[3]), 0xEE);
+    }
+#pragma GCC unroll 4
+    for (int h = 0; h < H; ++h) {
+        const __m256 t0 = _mm256_unpacklo_ps(d[h][0], d[h][1]), t1 = _mm256_unpackhi_ps(d[h][0], d[h][1]);
+        const __m256 t2 = _mm256_unpacklo_ps(d[h][2], d[h][3]), t3 = _mm256_unpackhi_ps(d[h][2], d[h][3]);
+        const __m256 dx = _mm256_shuffle_ps(t0, t2, 0x44), dy = _mm256_shuffle_ps(t0, t2, 0xEE);
+        const __m256 dz = _mm256_shuffle_ps(t1, t3, 0x44);
+        len[h] = _mm256_sqrt_ps(_mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(dx, dx), _mm256_mul_ps(dy, dy)), _mm256_mul_ps(dz, dz)));
+    }
+#pragma GCC unroll 4
+    for (int h = 0; h < H; ++h) {
+        const __m256 inv_len = _mm256_and_ps(_mm256_cmp_ps(len[h], tiny, _CMP_GT_OQ), _mm256_div_ps(one, len[h]));
+        __m256 dl = _mm256_xor_ps(_mm256_sub_ps(len[h], link_lanes<K>(rest + k[h])), sign);
+        if constexpr (kLambda) {
+            const __m256 at = _mm256_mul_ps(link_lanes<K>(alpha + k[h]), vinv_h2);
+            dl = _mm256_sub_ps(dl, _mm256_mul_ps(at, link_lanes<K>(lambda + k[h])));
+        }
+        dl = _mm256_mul_ps(dl, link_lanes<K>(inv_denom + k[h]));
+        if constexpr (kLambda) store_link_lanes<K>(lambda + k[h], _mm256_add_ps(link_lanes<K>(lambda + k[h]), dl));
+        const __m256 s = _mm256_mul_ps(dl, inv_len);
+        sp[h] = _mm256_mul_ps(s, wa[h]), sq[h] = _mm256_mul_ps(s, wb[h]);
+    }
+    const __m256 neg0 = _mm256_set1_ps(-0.0f), pos0 = _mm256_setzero_ps();
+#pragma GCC unroll 4
+    for (int h = 0; h < H; ++h) {
+        const std::uint32_t *a = ia + k[h], *b = ib + k[h];
+        // Register j's steps: lane-half i of sp holds the step of register j's records.
+#define PBDEFORM_SPREAD(J, MASK)                                                                                  \
+    store_pair_records<K>(delta, a, J,                                                                                 \
+                     _mm256_add_ps(pair_records<K>(delta, a, J),                                                       \
+                                   _mm256_blend_ps(_mm256_mul_ps(_mm256_permute_ps(sp[h], J * 0x55), d[h][J]), neg0, MASK))); \
+    store_pair_records<K>(delta, b, J,                                                                                 \
+                     _mm256_sub_ps(pair_records<K>(delta, b, J),                                                       \
+                                   _mm256_blend_ps(_mm256_mul_ps(_mm256_permute_ps(sq[h], J * 0x55), d[h][J]), pos0, MASK)));
+        PBDEFORM_SPREAD(0, 0x88)
+        PBDEFORM_SPREAD(1, 0x88)
+        PBDEFORM_SPREAD(2, 0x88)
+        PBDEFORM_SPREAD(3, K == Block::seven ? 0xF8 : 0x88)  // a block of 7: record 7 whole
+#undef PBDEFORM_SPREAD
+    }
 }
 
 template <bool kLambda>
-__attribute__((target("avx2"))) void project_avx2(const F4* __restrict base, F4* __restrict delta,
-                                                  const std::uint32_t* __restrict ia, const std::uint32_t* __restrict ib,
-                                                  const float* __restrict rest, const float* __restrict alpha,
-                                                  const float* __restrict inv_denom, float* __restrict lambda,
-                                                  float inv_h2, std::size_t begin, std::size_t end) {
-    const __m256 vinv_h2 = _mm256_set1_ps(inv_h2), one = _mm256_set1_ps(1.0f);
-    const __m256 tiny = _mm256_set1_ps(1e-12f), sign = _mm256_set1_ps(-0.0f);
-    std::size_t k = begin;
-    for (; k + 8 <= end; k += 8) {
-        Rows4x2 a, b, p, q;
-        load8_avx2(base, ia + k, a), load8_avx2(base, ib + k, b);
-        load8_avx2(delta, ia + k, p), load8_avx2(delta, ib + k, q);
-        const __m256 dx = _mm256_add_ps(_mm256_sub_ps(a.x, b.x), _mm256_sub_ps(p.x, q.x));
-        const __m256 dy = _mm256_add_ps(_mm256_sub_ps(a.y, b.y), _mm256_sub_ps(p.y, q.y));
-        const __m256 dz = _mm256_add_ps(_mm256_sub_ps(a.z, b.z), _mm256_sub_ps(p.z, q.z));
-        const __m256 len = _mm256_sqrt_ps(
-            _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(dx, dx), _mm256_mul_ps(dy, dy)), _mm256_mul_ps(dz, dz)));
-        const __m256 inv_len = _mm256_and_ps(_mm256_cmp_ps(len, tiny, _CMP_GT_OQ), _mm256_div_ps(one, len));
-        __m256 dl = _mm256_xor_ps(_mm256_sub_ps(len, _mm256_loadu_ps(rest + k)), sign);
-        if constexpr (kLambda) {
-            const __m256 at = _mm256_mul_ps(_mm256_loadu_ps(alpha + k), vinv_h2);
-            dl = _mm256_sub_ps(dl, _mm256_mul_ps(at, _mm256_loadu_ps(lambda + k)));
-        }
-        dl = _mm256_mul_ps(dl, _mm256_loadu_ps(inv_denom + k));
-        if constexpr (kLambda) _mm256_storeu_ps(lambda + k, _mm256_add_ps(_mm256_loadu_ps(lambda + k), dl));
-        const __m256 s = _mm256_mul_ps(dl, inv_len);
-        const __m256 sp = _mm256_mul_ps(s, a.w), sq = _mm256_mul_ps(s, b.w);
-        p.x = _mm256_add_ps(p.x, _mm256_mul_ps(sp, dx));
-        p.y = _mm256_add_ps(p.y, _mm256_mul_ps(sp, dy));
-        p.z = _mm256_add_ps(p.z, _mm256_mul_ps(sp, dz));
-        q.x = _mm256_sub_ps(q.x, _mm256_mul_ps(sq, dx));
-        q.y = _mm256_sub_ps(q.y, _mm256_mul_ps(sq, dy));
-        q.z = _mm256_sub_ps(q.z, _mm256_mul_ps(sq, dz));
-        store8_avx2(delta, ia + k, p);
-        store8_avx2(delta, ib + k, q);
+PBDEFORM_AVX2 void project_avx2(const F4* __restrict base, F4* __restrict delta, const std::uint32_t* __restrict ia,
+                                const std::uint32_t* __restrict ib, const float* __restrict rest,
+                                const float* __restrict alpha, const float* __restrict inv_denom,
+                                float* __restrict lambda, float inv_h2, const LinkSpan& span_ref) {
+    const LinkSpan span = span_ref;  // a copy: the stores through delta could alias a reference
+    const __m256 vinv_h2 = _mm256_set1_ps(inv_h2);
+#define PBDEFORM_BLOCKS(KIND, ...) \
+    blocks_avx2<kLambda, Block::KIND>(base, delta, ia, ib, rest, alpha, inv_denom, lambda, vinv_h2, {__VA_ARGS__})
+    std::size_t k = span.begin;
+    for (; k + 16 <= span.sevens; k += 16) {
+        if (is_run_avx2(ia + k, ib + k, false) && is_run_avx2(ia + k + 8, ib + k + 8, false))
+            PBDEFORM_BLOCKS(run, k, k + 8);
+        else
+            PBDEFORM_BLOCKS(gathered, k, k + 8);
     }
-    project_scalar<kLambda>(base, delta, ia, ib, rest, alpha, inv_denom, lambda, inv_h2, k, end);
+    if (k + 8 <= span.sevens) {
+        if (is_run_avx2(ia + k, ib + k, false))
+            PBDEFORM_BLOCKS(run, k);
+        else
+            PBDEFORM_BLOCKS(gathered, k);
+        k += 8;
+    }
+    project_scalar<kLambda>(base, delta, ia, ib, rest, alpha, inv_denom, lambda, inv_h2, k, span.sevens);
+    // Blocks of 7 at a fixed stride (see project_avx512); any not the layout's take the plain loop.
+    for (k = span.sevens; k + 14 <= span.sevens_end; k += 14) {
+        if (is_run_avx2(ia + k, ib + k, true) && is_run_avx2(ia + k + 7, ib + k + 7, true))
+            PBDEFORM_BLOCKS(seven, k, k + 7);
+        else
+            project_scalar<kLambda>(base, delta, ia, ib, rest, alpha, inv_denom, lambda, inv_h2, k, k + 14);
+    }
+    if (k + 7 <= span.sevens_end) {
+        if (is_run_avx2(ia + k, ib + k, true))
+            PBDEFORM_BLOCKS(seven, k);
+        else
+            project_scalar<kLambda>(base, delta, ia, ib, rest, alpha, inv_denom, lambda, inv_h2, k, k + 7);
+    }
+    for (k = span.sevens_end; k + 16 <= span.end; k += 16) PBDEFORM_BLOCKS(gathered, k, k + 8);
+    if (k + 8 <= span.end) {
+        PBDEFORM_BLOCKS(gathered, k);
+        k += 8;
+    }
+#undef PBDEFORM_BLOCKS
+    project_scalar<kLambda>(base, delta, ia, ib, rest, alpha, inv_denom, lambda, inv_h2, k, span.end);
     // See project_avx512.
+    _mm256_zeroupper();
+}
+
+// The frame passes with AVX2: one particle per register, a P4 record's doubles in its
+// lanes (w zeroed for the arithmetic and put back: see enter_avx512).
+PBDEFORM_AVX2 void enter_avx2(const P4* x, const std::uint32_t* body_of, const P4* origin, F4* base, std::size_t begin,
+                              std::size_t end) {
+    std::uint32_t body = UINT32_MAX;
+    __m256d o = _mm256_setzero_pd();
+    for (std::size_t i = begin; i < end; ++i) {
+        if (body_of[i] != body) {
+            body = body_of[i];
+            o = _mm256_setr_pd(origin[body].x, origin[body].y, origin[body].z, 0);
+        }
+        const __m256d r = _mm256_load_pd(&x[i].x);
+        const __m128 w = _mm256_extractf128_ps(_mm256_castpd_ps(r), 1);  // float 6: the inverse mass
+        const __m128 d = _mm256_cvtpd_ps(_mm256_sub_pd(_mm256_blend_pd(r, _mm256_setzero_pd(), 8), o));
+        _mm_store_ps(&base[i].x, _mm_blend_ps(d, _mm_permute_ps(w, 0xAA), 8));
+    }
+    _mm256_zeroupper();
+}
+
+PBDEFORM_AVX2 void leave_avx2(P4* x, F4* delta, std::size_t begin, std::size_t end) {
+    for (std::size_t i = begin; i < end; ++i) {
+        const __m256d r = _mm256_load_pd(&x[i].x);
+        const __m256d moved = _mm256_add_pd(_mm256_blend_pd(r, _mm256_setzero_pd(), 8), _mm256_cvtps_pd(_mm_load_ps(&delta[i].x)));
+        _mm256_store_pd(&x[i].x, _mm256_blend_pd(moved, r, 8));
+        _mm_store_ps(&delta[i].x, _mm_setzero_ps());
+    }
     _mm256_zeroupper();
 }
 
@@ -330,14 +471,14 @@ void project(LinkKernel kernel, const F4* base, F4* delta, LinkArrays& l, float 
     kernel = std::min(kernel, kBest);
     const std::size_t begin = span.begin, end = span.end;
 #ifdef PBDEFORM_LINKS_X86
-    // Only the AVX-512 path takes the blocks of 7; the others sweep them as any links (a
-    // colour's links share no particle, so their order does not change the result).
+    // The scalar path sweeps the blocks of 7 as any links (a colour's links share no
+    // particle, so their order does not change the result).
     if (kernel == LinkKernel::avx512)
         return project_avx512<kLambda>(base, delta, l.a.data(), l.b.data(), l.rest.data(), l.compliance.data(),
                                        l.inv_denom.data(), l.lambda.data(), inv_h2, span);
     if (kernel == LinkKernel::avx2)
         return project_avx2<kLambda>(base, delta, l.a.data(), l.b.data(), l.rest.data(), l.compliance.data(),
-                                     l.inv_denom.data(), l.lambda.data(), inv_h2, begin, end);
+                                     l.inv_denom.data(), l.lambda.data(), inv_h2, span);
 #endif
     project_scalar<kLambda>(base, delta, l.a.data(), l.b.data(), l.rest.data(), l.compliance.data(),
                             l.inv_denom.data(), l.lambda.data(), inv_h2, begin, end);
@@ -369,11 +510,11 @@ void project_links(const F4* base, F4* delta, LinkArrays& l, float inv_h2, std::
     project_links(base, delta, l, inv_h2, LinkSpan{begin, end, end, end}, with_lambda, kBest);
 }
 
-// The frame passes have no AVX2 path: they are a few percent of a sweep.
 void enter_link_frame(const P4* x, const std::uint32_t* body_of, const P4* origin, F4* base, std::size_t begin,
                       std::size_t end, LinkKernel kernel) {
 #ifdef PBDEFORM_LINKS_X86
     if (std::min(kernel, kBest) == LinkKernel::avx512) return enter_avx512(x, body_of, origin, base, begin, end);
+    if (std::min(kernel, kBest) == LinkKernel::avx2) return enter_avx2(x, body_of, origin, base, begin, end);
 #endif
     (void)kernel;
     enter_scalar(x, body_of, origin, base, begin, end);
@@ -387,6 +528,7 @@ void enter_link_frame(const P4* x, const std::uint32_t* body_of, const P4* origi
 void leave_link_frame(P4* x, F4* delta, std::size_t begin, std::size_t end, LinkKernel kernel) {
 #ifdef PBDEFORM_LINKS_X86
     if (std::min(kernel, kBest) == LinkKernel::avx512) return leave_avx512(x, delta, begin, end);
+    if (std::min(kernel, kBest) == LinkKernel::avx2) return leave_avx2(x, delta, begin, end);
 #endif
     (void)kernel;
     leave_scalar(x, delta, begin, end);

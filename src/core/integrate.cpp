@@ -187,6 +187,48 @@ __attribute__((target("avx512f,avx512vl,avx512dq"))) void advance_avx512(const A
     _mm256_zeroupper();
     advance_portable(a, i, end);
 }
+
+// The fused pass with AVX2, one particle per 256-bit register: a P4 record's doubles are
+// its x y z w lanes. The w lanes are zeroed for the arithmetic (the low half of their
+// double is the inverse mass, a denormal as a double) and put back on the stores.
+__attribute__((target("avx2"))) void advance_avx2(const AdvanceArgs& a, std::size_t begin, std::size_t end) {
+    const __m128 dv = _mm_setr_ps(a.dv.x, a.dv.y, a.dv.z, 0);
+    const __m256d hd = _mm256_set1_pd(a.h), zero = _mm256_setzero_pd();
+    std::uint32_t body = UINT32_MAX;
+    __m256d f = zero, o = zero;
+    for (std::size_t i = begin; i < end; ++i) {
+        if (a.done[i] || a.x[i].w == 0) {  // the contact pass's velocity, or pinned
+            advance_portable(a, i, i + 1);
+            continue;
+        }
+        if (a.body[i] != body) {
+            body = a.body[i];
+            const P4& po = a.origin[body];
+            f = _mm256_set1_pd(a.factor[body]), o = _mm256_setr_pd(po.x, po.y, po.z, 0);
+        }
+        const __m256d r = _mm256_load_pd(&a.x[i].x), q = _mm256_load_pd(&a.x_prev[i].x);
+        const __m256d rz = _mm256_blend_pd(r, zero, 8);
+        const __m128 u = _mm_add_ps(_mm256_cvtpd_ps(_mm256_mul_pd(_mm256_sub_pd(rz, _mm256_blend_pd(q, zero, 8)), f)), dv);
+        _mm256_store_pd(&a.x_prev[i].x, r);
+        const __m256d xn = _mm256_add_pd(rz, _mm256_mul_pd(_mm256_cvtps_pd(u), hd));
+        _mm256_store_pd(&a.x[i].x, _mm256_blend_pd(xn, r, 8));
+        _mm_storel_pi(reinterpret_cast<__m64*>(&a.v[i].x), u);
+        _mm_store_ss(&a.v[i].z, _mm_movehl_ps(u, u));
+        // The frame's record: float(x - origin), and the inverse mass (float 6 of the record).
+        const __m128 w = _mm256_extractf128_ps(_mm256_castpd_ps(r), 1);
+        _mm_store_ps(&a.base[i].x, _mm_blend_ps(_mm256_cvtpd_ps(_mm256_sub_pd(xn, o)), _mm_permute_ps(w, 0xAA), 8));
+    }
+    // See constraints::project_links' AVX-512 path.
+    _mm256_zeroupper();
+}
+
+bool has_avx2() {
+    static const bool yes = [] {
+        __builtin_cpu_init();
+        return __builtin_cpu_supports("avx2") != 0;
+    }();
+    return yes;
+}
 #endif
 
 }  // namespace
@@ -201,6 +243,7 @@ void predict(P4* x, P4* x_prev, Vec3* v, Vec3 dv, double h, std::size_t begin, s
 void advance(const AdvanceArgs& args, std::size_t begin, std::size_t end, bool simd_path) {
 #ifdef PBDEFORM_P4_SIMD
     if (simd_path && simd::has_avx512()) return advance_avx512(args, begin, end);
+    if (simd_path && has_avx2()) return advance_avx2(args, begin, end);
 #endif
     advance_portable(args, begin, end);
 }
