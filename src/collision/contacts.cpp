@@ -78,6 +78,39 @@ __attribute__((target("avx512f,avx512vl,avx512dq"))) std::size_t planes_in_reach
     _mm256_zeroupper();  // GCC emits none for target functions (constraints/links.cpp)
     return found + planes_in_reach_scalar(x, radius, planes, i, end, out + found);  // the last few
 }
+
+// The same with AVX2, 4 records at a time.
+__attribute__((target("avx2"))) std::size_t planes_in_reach_avx2(const P4* x, const float* radius,
+                                                                   const std::vector<ColliderRt>& planes,
+                                                                   std::size_t begin, std::size_t end,
+                                                                   std::uint32_t* out) {
+    const std::size_t count = std::min<std::size_t>(planes.size(), 4);
+    __m256d nx[4], ny[4], nz[4], off[4];
+    for (std::size_t c = 0; c < count; ++c)
+        nx[c] = _mm256_set1_pd(planes[c].normal.x), ny[c] = _mm256_set1_pd(planes[c].normal.y),
+        nz[c] = _mm256_set1_pd(planes[c].normal.z), off[c] = _mm256_set1_pd(planes[c].offset);
+    std::size_t found = 0, i = begin;
+    for (; i + 4 <= end; i += 4) {
+        simd::Rows4 r;
+        simd::load4_run(x + i, r);
+        const __m128 rad = _mm_loadu_ps(radius + i);
+        __m128 in_reach = _mm_setzero_ps();
+        for (std::size_t c = 0; c < count; ++c) {
+            const __m256d d = _mm256_sub_pd(
+                _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(nx[c], r.x), _mm256_mul_pd(ny[c], r.y)), _mm256_mul_pd(nz[c], r.z)),
+                off[c]);
+            in_reach = _mm_or_ps(in_reach, _mm_cmp_ps(_mm256_cvtpd_ps(d), rad, _CMP_LT_OQ));
+        }
+        const __m128 moving = _mm_cmp_ps(simd::inverse_masses4(r.w), _mm_setzero_ps(), _CMP_NEQ_UQ);
+        const int keep = _mm_movemask_ps(_mm_and_ps(in_reach, moving));
+        for (int j = 0; j < 4; ++j) {  // branch-free, as the portable loop
+            out[found] = std::uint32_t(i + std::size_t(j));
+            found += std::size_t((keep >> j) & 1);
+        }
+    }
+    _mm256_zeroupper();
+    return found + planes_in_reach_scalar(x, radius, planes, i, end, out + found);
+}
 #endif
 
 }  // namespace
@@ -86,6 +119,7 @@ std::size_t planes_in_reach(const P4* x, const float* radius, const std::vector<
                             std::size_t end, std::uint32_t* out, bool simd_path) {
 #ifdef PBDEFORM_P4_SIMD
     if (simd_path && !planes.empty() && simd::has_avx512()) return planes_in_reach_avx512(x, radius, planes, begin, end, out);
+    if (simd_path && !planes.empty() && simd::has_avx2()) return planes_in_reach_avx2(x, radius, planes, begin, end, out);
 #endif
     return planes_in_reach_scalar(x, radius, planes, begin, end, out);
 }

@@ -265,6 +265,31 @@ __attribute__((target("avx512f,avx512vl,avx512dq"))) std::uint32_t candidates_av
     _mm256_zeroupper();  // GCC emits none for target functions (constraints/links.cpp)
     return n + candidates_portable(x, radius, lo, hi, i, end, out + n);
 }
+
+// The same with AVX2, 4 records at a time.
+__attribute__((target("avx2"))) std::uint32_t candidates_avx2(const P4* x, const float* radius, Vec3 lo, Vec3 hi,
+                                                               std::size_t begin, std::size_t end, std::uint32_t* out) {
+    const __m256d lx = _mm256_set1_pd(lo.x), ly = _mm256_set1_pd(lo.y), lz = _mm256_set1_pd(lo.z);
+    const __m256d hx = _mm256_set1_pd(hi.x), hy = _mm256_set1_pd(hi.y), hz = _mm256_set1_pd(hi.z);
+    std::uint32_t n = 0;
+    std::size_t i = begin;
+    for (; i + 4 <= end; i += 4) {
+        simd::Rows4 p;
+        simd::load4_run(x + i, p);
+        const __m256d r = _mm256_cvtps_pd(_mm_loadu_ps(radius + i));
+        const __m256d out_of_reach = _mm256_or_pd(
+            _mm256_or_pd(_mm256_or_pd(_mm256_cmp_pd(_mm256_add_pd(p.x, r), lx, _CMP_LT_OQ), _mm256_cmp_pd(_mm256_sub_pd(p.x, r), hx, _CMP_GT_OQ)),
+                         _mm256_or_pd(_mm256_cmp_pd(_mm256_add_pd(p.y, r), ly, _CMP_LT_OQ), _mm256_cmp_pd(_mm256_sub_pd(p.y, r), hy, _CMP_GT_OQ))),
+            _mm256_or_pd(_mm256_cmp_pd(_mm256_add_pd(p.z, r), lz, _CMP_LT_OQ), _mm256_cmp_pd(_mm256_sub_pd(p.z, r), hz, _CMP_GT_OQ)));
+        const int keep = ~_mm256_movemask_pd(out_of_reach);
+        for (int j = 0; j < 4; ++j) {  // branch-free
+            out[n] = std::uint32_t(i + std::size_t(j));
+            n += std::uint32_t((keep >> j) & 1);
+        }
+    }
+    _mm256_zeroupper();
+    return n + candidates_portable(x, radius, lo, hi, i, end, out + n);
+}
 #endif
 
 }  // namespace
@@ -276,6 +301,7 @@ std::uint32_t rigid_candidates(const P4* x, const float* radius, const Rigid& b,
     const Vec3 lo = vmin(b.shape.bounds_min, b.shape.bounds_min - travel), hi = vmax(b.shape.bounds_max, b.shape.bounds_max - travel);
 #ifdef PBDEFORM_P4_SIMD
     if (simd_path && simd::has_avx512()) return candidates_avx512(x, radius, lo, hi, begin, end, out);
+    if (simd_path && simd::has_avx2()) return candidates_avx2(x, radius, lo, hi, begin, end, out);
 #endif
     (void)simd_path;
     return candidates_portable(x, radius, lo, hi, begin, end, out);

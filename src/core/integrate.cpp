@@ -221,14 +221,6 @@ __attribute__((target("avx2"))) void advance_avx2(const AdvanceArgs& a, std::siz
     // See constraints::project_links' AVX-512 path.
     _mm256_zeroupper();
 }
-
-bool has_avx2() {
-    static const bool yes = [] {
-        __builtin_cpu_init();
-        return __builtin_cpu_supports("avx2") != 0;
-    }();
-    return yes;
-}
 #endif
 
 }  // namespace
@@ -243,7 +235,7 @@ void predict(P4* x, P4* x_prev, Vec3* v, Vec3 dv, double h, std::size_t begin, s
 void advance(const AdvanceArgs& args, std::size_t begin, std::size_t end, bool simd_path) {
 #ifdef PBDEFORM_P4_SIMD
     if (simd_path && simd::has_avx512()) return advance_avx512(args, begin, end);
-    if (simd_path && has_avx2()) return advance_avx2(args, begin, end);
+    if (simd_path && simd::has_avx2()) return advance_avx2(args, begin, end);
 #endif
     advance_portable(args, begin, end);
 }

@@ -15,6 +15,32 @@
 
 namespace pbdeform::simd {
 
+// Four records as x, y, z and w lanes of doubles (AVX2).
+struct Rows4 {
+    __m256d x, y, z, w;
+};
+__attribute__((target("avx2"))) inline void load4_run(const P4* p, Rows4& r) {
+    const __m256d r0 = _mm256_load_pd(&p[0].x), r1 = _mm256_load_pd(&p[1].x);
+    const __m256d r2 = _mm256_load_pd(&p[2].x), r3 = _mm256_load_pd(&p[3].x);
+    const __m256d t0 = _mm256_unpacklo_pd(r0, r1), t1 = _mm256_unpackhi_pd(r0, r1);  // x0 x1 z0 z1, y0 y1 w0 w1
+    const __m256d t2 = _mm256_unpacklo_pd(r2, r3), t3 = _mm256_unpackhi_pd(r2, r3);
+    r.x = _mm256_permute2f128_pd(t0, t2, 0x20), r.z = _mm256_permute2f128_pd(t0, t2, 0x31);
+    r.y = _mm256_permute2f128_pd(t1, t3, 0x20), r.w = _mm256_permute2f128_pd(t1, t3, 0x31);
+}
+// The four inverse masses of Rows4::w (the low half of each double).
+__attribute__((target("avx2"))) inline __m128 inverse_masses4(__m256d w) {
+    const __m256 f = _mm256_permutevar8x32_ps(_mm256_castpd_ps(w), _mm256_setr_epi32(0, 2, 4, 6, 0, 2, 4, 6));
+    return _mm256_castps256_ps128(f);
+}
+// AVX2: the 4-record paths. Asked once.
+inline bool has_avx2() {
+    static const bool yes = [] {
+        __builtin_cpu_init();
+        return __builtin_cpu_supports("avx2") != 0;
+    }();
+    return yes;
+}
+
 // AVX-512 F, VL and DQ: what the 8-record paths use. Asked once.
 inline bool has_avx512() {
     static const bool yes = [] {
