@@ -154,38 +154,59 @@ void blend_linear(const LinearBlend& b, std::size_t begin, std::size_t end) {
 }
 
 #ifdef PBDEFORM_SKIN_X86
-// blend_linear with the columns paired in 8-wide AVX registers: (c0 | c1) and (c2 | t),
-// the same operations lane by lane.
-template <int K>
-__attribute__((target("avx"))) void blend_linear_avx(const LinearBlend& b, std::size_t begin, std::size_t end) {
-    typedef float V8 __attribute__((vector_size(32)));
-    for (std::size_t v0 = begin; v0 < end; v0 += 4) {
-        const std::size_t n = std::min<std::size_t>(4, end - v0);
-        V4 nrm[4] = {{1, 0, 0, 0}, {1, 0, 0, 0}, {1, 0, 0, 0}, {1, 0, 0, 0}};
-        for (std::size_t g = 0; g < n; ++g) {
-            const std::size_t v = v0 + g;
-            const uint32_t* p = b.particle + v * K;
-            const float* w = b.weight + v * K;
-            const float* a = b.affine + 16 * std::size_t(p[0]);
+typedef float V8 __attribute__((vector_size(32)));
+
+// G vertices from v0 of blend_linear with the columns paired in 8-wide AVX registers,
+// (c0 | c1) and (c2 | t), the same operations lane by lane; the G vertices go through each
+// influence together, so their load-multiply-add chains overlap (one at a time, the blend
+// of 100k vertices took 2.1-2.2 ms on the Zen 2 measured; four together 1.6-1.9).
+template <int K, int G>
+__attribute__((target("avx"), always_inline)) inline void blend_group_avx(const LinearBlend& b, std::size_t v0, V4 (&nrm)[4]) {
+    V8 m01[G], m23[G];
+#pragma GCC unroll 8
+    for (int s = 0; s < K; ++s)
+#pragma GCC unroll 4
+        for (int g = 0; g < G; ++g) {
+            const std::size_t v = v0 + std::size_t(g);
+            const float* a = b.affine + 16 * std::size_t(b.particle[v * K + std::size_t(s)]);
+            const float w = b.weight[v * K + std::size_t(s)];
             V8 c01, c2t;
             std::memcpy(&c01, a, sizeof c01);
             std::memcpy(&c2t, a + 8, sizeof c2t);
-            V8 m01 = c01 * w[0], m23 = c2t * w[0];
-            for (int s = 1; s < K; ++s) {
-                a = b.affine + 16 * std::size_t(p[s]);
-                std::memcpy(&c01, a, sizeof c01);
-                std::memcpy(&c2t, a + 8, sizeof c2t);
-                m01 += c01 * w[s];
-                m23 += c2t * w[s];
+            if (s == 0) {
+                m01[g] = c01 * w, m23[g] = c2t * w;
+            } else {
+                m01[g] += c01 * w;
+                m23[g] += c2t * w;
             }
-            const V4 m0 = __builtin_shufflevector(m01, m01, 0, 1, 2, 3);
-            const V4 m1 = __builtin_shufflevector(m01, m01, 4, 5, 6, 7);
-            const V4 m2 = __builtin_shufflevector(m23, m23, 0, 1, 2, 3);
-            const V4 m3 = __builtin_shufflevector(m23, m23, 4, 5, 6, 7);
-            const Vec3 x0 = b.rest_position[v], n0 = b.rest_normal[v];
-            const V4 pos = load4(b.origin) + (((m0 * x0.x + m1 * x0.y) + m2 * x0.z) + m3);
-            b.out_position[v] = {pos[0], pos[1], pos[2]};
-            nrm[g] = (m0 * n0.x + m1 * n0.y) + m2 * n0.z;
+        }
+#pragma GCC unroll 4
+    for (int g = 0; g < G; ++g) {
+        const std::size_t v = v0 + std::size_t(g);
+        const V4 m0 = __builtin_shufflevector(m01[g], m01[g], 0, 1, 2, 3);
+        const V4 m1 = __builtin_shufflevector(m01[g], m01[g], 4, 5, 6, 7);
+        const V4 m2 = __builtin_shufflevector(m23[g], m23[g], 0, 1, 2, 3);
+        const V4 m3 = __builtin_shufflevector(m23[g], m23[g], 4, 5, 6, 7);
+        const Vec3 x0 = b.rest_position[v], n0 = b.rest_normal[v];
+        const V4 pos = load4(b.origin) + (((m0 * x0.x + m1 * x0.y) + m2 * x0.z) + m3);
+        b.out_position[v] = {pos[0], pos[1], pos[2]};
+        nrm[g] = (m0 * n0.x + m1 * n0.y) + m2 * n0.z;
+    }
+}
+
+template <int K>
+__attribute__((target("avx"))) void blend_linear_avx(const LinearBlend& b, std::size_t begin, std::size_t end) {
+    for (std::size_t v0 = begin; v0 < end; v0 += 4) {
+        const std::size_t n = std::min<std::size_t>(4, end - v0);
+        V4 nrm[4] = {{1, 0, 0, 0}, {1, 0, 0, 0}, {1, 0, 0, 0}, {1, 0, 0, 0}};
+        if (n == 4) {
+            blend_group_avx<K, 4>(b, v0, nrm);
+        } else {
+            for (std::size_t g = 0; g < n; ++g) {
+                V4 one[4];
+                blend_group_avx<K, 1>(b, v0 + g, one);
+                nrm[g] = one[0];
+            }
         }
         finish_normals(b, K, v0, n, nrm);
     }
