@@ -16,6 +16,7 @@
 #include "collision/contacts.h"
 #include "collision/rigid.h"
 #include "core/integrate.h"
+#include "core/p4_simd.h"
 #include "core/schedule.h"
 #include "constraints/links.h"
 #include "core/world_state.h"
@@ -24,6 +25,17 @@
 #include "test_util.h"
 
 namespace {
+
+// The vector paths this CPU has (each bulk pass is compared with its portable loop on each).
+std::vector<pbdeform::simd::Path> vector_paths() {
+    using pbdeform::simd::Path;
+    std::vector<Path> out;
+#ifdef PBDEFORM_P4_SIMD
+    for (Path p : {Path::avx2, Path::avx512})
+        if (pbdeform::simd::path_for(p) == p) out.push_back(p);
+#endif
+    return out;
+}
 
 using namespace pbdeform;
 using constraints::LinkKernel;
@@ -192,7 +204,7 @@ TEST(LinkKernel, BlockOfSevenFitsOnlyInsideItsRangeAndApart) {
     EXPECT_FALSE(constraints::seven_block_fits(10, 30, 0, 0));     // an empty range: none
 }
 
-// The contact pass's plane candidates: the AVX-512 path lists exactly the particles the
+// The contact pass's plane candidates: every vector path lists exactly the particles the
 // portable loop does (jittered about the planes, pinned ones, a NaN, every count of planes,
 // ranges that leave a tail).
 TEST(PlaneCandidates, VectorPathListsTheSameParticles) {
@@ -210,11 +222,15 @@ TEST(PlaneCandidates, VectorPathListsTheSameParticles) {
         std::vector<collision::ColliderRt> planes;
         for (std::size_t c = 0; c < count; ++c) planes.push_back(collision::make_collider({all[c]}, nullptr));
         for (auto [b, e] : {std::pair<std::size_t, std::size_t>{0, x.size()}, {3, 998}, {5, 12}}) {
-            std::vector<std::uint32_t> simd(x.size()), portable(x.size());
-            const std::size_t n_simd = collision::planes_in_reach(x.data(), radius.data(), planes, b, e, simd.data(), true);
-            const std::size_t n_port = collision::planes_in_reach(x.data(), radius.data(), planes, b, e, portable.data(), false);
-            ASSERT_EQ(n_simd, n_port) << count << " planes";
-            EXPECT_TRUE(std::equal(simd.begin(), simd.begin() + std::ptrdiff_t(n_simd), portable.begin()));
+            std::vector<std::uint32_t> portable(x.size());
+            const std::size_t n_port =
+                collision::planes_in_reach(x.data(), radius.data(), planes, b, e, portable.data(), simd::Path::portable);
+            for (simd::Path path : vector_paths()) {
+                std::vector<std::uint32_t> found(x.size());
+                const std::size_t n = collision::planes_in_reach(x.data(), radius.data(), planes, b, e, found.data(), path);
+                ASSERT_EQ(n, n_port) << count << " planes, path " << int(path);
+                EXPECT_TRUE(std::equal(found.begin(), found.begin() + std::ptrdiff_t(n), portable.begin())) << int(path);
+            }
             if (e - b > 100) {
                 EXPECT_GT(n_port, 0u);
             }
@@ -222,7 +238,7 @@ TEST(PlaneCandidates, VectorPathListsTheSameParticles) {
     }
 }
 
-// The rigid-body candidate scan: the AVX-512 path lists exactly the particles the portable
+// The rigid-body candidate scan: every vector path lists exactly the particles the portable
 // loop does (particles on both sides of each face of the swept bounds, a NaN, tails).
 TEST(RigidCandidates, VectorPathListsTheSameParticles) {
     std::mt19937 rng(4);
@@ -239,11 +255,15 @@ TEST(RigidCandidates, VectorPathListsTheSameParticles) {
     ball.active = true;
     collision::predict(ball, {0, 0, 0}, 0.05f);  // swept 0.25 m along x
     for (auto [b, e] : {std::pair<std::size_t, std::size_t>{0, x.size()}, {3, 998}, {5, 12}}) {
-        std::vector<std::uint32_t> simd(x.size()), portable(x.size());
-        const std::uint32_t n_simd = collision::rigid_candidates(x.data(), radius.data(), ball, b, e, simd.data(), true);
-        const std::uint32_t n_port = collision::rigid_candidates(x.data(), radius.data(), ball, b, e, portable.data(), false);
-        ASSERT_EQ(n_simd, n_port);
-        EXPECT_TRUE(std::equal(simd.begin(), simd.begin() + n_simd, portable.begin()));
+        std::vector<std::uint32_t> portable(x.size());
+        const std::uint32_t n_port =
+            collision::rigid_candidates(x.data(), radius.data(), ball, b, e, portable.data(), simd::Path::portable);
+        for (simd::Path path : vector_paths()) {
+            std::vector<std::uint32_t> found(x.size());
+            const std::uint32_t n = collision::rigid_candidates(x.data(), radius.data(), ball, b, e, found.data(), path);
+            ASSERT_EQ(n, n_port) << int(path);
+            EXPECT_TRUE(std::equal(found.begin(), found.begin() + n, portable.begin())) << int(path);
+        }
         if (e - b > 100) {
             EXPECT_GT(n_port, 20u);
             EXPECT_LT(n_port, e - b - 100);
@@ -289,12 +309,12 @@ TEST(IntegratePasses, VectorPathGivesThePortableBits) {
         auto xs = x, ps = x_prev, xp = x, pp = x_prev;
         auto vs = v, vp = v;
         auto ds = done, dp = done;
-        core::velocities(xs.data(), ps.data(), vs.data(), ds.data(), body.data(), factor, b, e, true);
-        core::velocities(xp.data(), pp.data(), vp.data(), dp.data(), body.data(), factor, b, e, false);
+        core::velocities(xs.data(), ps.data(), vs.data(), ds.data(), body.data(), factor, b, e, simd::Path::avx512);
+        core::velocities(xp.data(), pp.data(), vp.data(), dp.data(), body.data(), factor, b, e, simd::Path::portable);
         EXPECT_EQ(std::memcmp(vs.data(), vp.data(), n * sizeof(Vec3)), 0);
         EXPECT_TRUE(ds == dp);
-        core::predict(xs.data(), ps.data(), vs.data(), {0, -9.81f / 600, 0}, 1.0 / 600, b, e, true);
-        core::predict(xp.data(), pp.data(), vp.data(), {0, -9.81f / 600, 0}, 1.0 / 600, b, e, false);
+        core::predict(xs.data(), ps.data(), vs.data(), {0, -9.81f / 600, 0}, 1.0 / 600, b, e, simd::Path::avx512);
+        core::predict(xp.data(), pp.data(), vp.data(), {0, -9.81f / 600, 0}, 1.0 / 600, b, e, simd::Path::portable);
         EXPECT_EQ(std::memcmp(xs.data(), xp.data(), n * sizeof(P4)), 0);
         EXPECT_EQ(std::memcmp(ps.data(), pp.data(), n * sizeof(P4)), 0);
         EXPECT_EQ(std::memcmp(vs.data(), vp.data(), n * sizeof(Vec3)), 0);
@@ -316,16 +336,17 @@ TEST(IntegratePasses, FusedPassGivesTheThreePassesBits) {
         auto v3 = v;
         auto d3 = done;
         std::vector<F4> base3(n);
-        core::velocities(x3.data(), p3.data(), v3.data(), d3.data(), body.data(), factor, b, e, false);
-        core::predict(x3.data(), p3.data(), v3.data(), dv, 1.0 / 600, b, e, false);
+        core::velocities(x3.data(), p3.data(), v3.data(), d3.data(), body.data(), factor, b, e, simd::Path::portable);
+        core::predict(x3.data(), p3.data(), v3.data(), dv, 1.0 / 600, b, e, simd::Path::portable);
         constraints::enter_link_frame(x3.data(), body.data(), origin, base3.data(), b, e, LinkKernel::scalar);
-        for (bool simd : {false, true}) {
+        for (simd::Path path : {simd::Path::portable, simd::Path::avx2, simd::Path::avx512}) {
+            const int simd = int(path);  // for the messages
             auto x1 = x, p1 = x_prev;
             auto v1 = v;
             auto d1 = done;
             std::vector<F4> base1(n);
             core::advance({x1.data(), p1.data(), v1.data(), d1.data(), body.data(), factor, dv, 1.0 / 600, origin, base1.data()},
-                          b, e, simd);
+                          b, e, path);
             EXPECT_EQ(std::memcmp(x1.data(), x3.data(), n * sizeof(P4)), 0) << simd;
             EXPECT_EQ(std::memcmp(p1.data(), p3.data(), n * sizeof(P4)), 0) << simd;
             EXPECT_EQ(std::memcmp(v1.data(), v3.data(), n * sizeof(Vec3)), 0) << simd;

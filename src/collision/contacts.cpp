@@ -116,10 +116,13 @@ __attribute__((target("avx2"))) std::size_t planes_in_reach_avx2(const P4* x, co
 }  // namespace
 
 std::size_t planes_in_reach(const P4* x, const float* radius, const std::vector<ColliderRt>& planes, std::size_t begin,
-                            std::size_t end, std::uint32_t* out, bool simd_path) {
+                            std::size_t end, std::uint32_t* out, simd::Path path) {
 #ifdef PBDEFORM_P4_SIMD
-    if (simd_path && !planes.empty() && simd::has_avx512()) return planes_in_reach_avx512(x, radius, planes, begin, end, out);
-    if (simd_path && !planes.empty() && simd::has_avx2()) return planes_in_reach_avx2(x, radius, planes, begin, end, out);
+    const simd::Path use = planes.empty() ? simd::Path::portable : simd::path_for(path);
+    if (use == simd::Path::avx512) return planes_in_reach_avx512(x, radius, planes, begin, end, out);
+    if (use == simd::Path::avx2) return planes_in_reach_avx2(x, radius, planes, begin, end, out);
+#else
+    (void)path;
 #endif
     return planes_in_reach_scalar(x, radius, planes, begin, end, out);
 }

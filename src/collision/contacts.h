@@ -9,6 +9,7 @@
 
 #include "collision/colliders.h"
 #include "core/particles.h"
+#include "core/simd_path.h"
 
 namespace pbdeform::collision {
 
@@ -103,10 +104,10 @@ struct ContactBuffer {
 
 // Candidates of the contact pass when every collider is a plane (at most 4): the indices of
 // the particles of [begin, end), not pinned, closer than their radius to one, into out, in
-// order; returns how many. simd_path false: the portable loop (the vector path must list
-// the same particles; a test compares them).
+// order; returns how many. path: the most it may use (portable: the plain loop; every path
+// lists the same particles, a test compares them).
 std::size_t planes_in_reach(const P4* x, const float* radius, const std::vector<ColliderRt>& planes, std::size_t begin,
-                            std::size_t end, std::uint32_t* out, bool simd_path = true);
+                            std::size_t end, std::uint32_t* out, simd::Path path = simd::Path::avx512);
 
 // Projects particles [begin, end) out of every collider, updating their contacts in the
 // list and staging new ones at contacts.staged[begin...] (count in contacts.staged_count[piece]);

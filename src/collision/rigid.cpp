@@ -295,15 +295,16 @@ __attribute__((target("avx2"))) std::uint32_t candidates_avx2(const P4* x, const
 }  // namespace
 
 std::uint32_t rigid_candidates(const P4* x, const float* radius, const Rigid& b, std::size_t begin, std::size_t end,
-                               std::uint32_t* out, bool simd_path) {
+                               std::uint32_t* out, simd::Path path) {
     if (!b.active) return 0;
     const Vec3 travel{float(b.px - b.ppx), float(b.py - b.ppy), float(b.pz - b.ppz)};
     const Vec3 lo = vmin(b.shape.bounds_min, b.shape.bounds_min - travel), hi = vmax(b.shape.bounds_max, b.shape.bounds_max - travel);
 #ifdef PBDEFORM_P4_SIMD
-    if (simd_path && simd::has_avx512()) return candidates_avx512(x, radius, lo, hi, begin, end, out);
-    if (simd_path && simd::has_avx2()) return candidates_avx2(x, radius, lo, hi, begin, end, out);
+    const simd::Path use = simd::path_for(path);
+    if (use == simd::Path::avx512) return candidates_avx512(x, radius, lo, hi, begin, end, out);
+    if (use == simd::Path::avx2) return candidates_avx2(x, radius, lo, hi, begin, end, out);
 #endif
-    (void)simd_path;
+    (void)path;
     return candidates_portable(x, radius, lo, hi, begin, end, out);
 }
 

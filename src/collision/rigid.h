@@ -10,6 +10,7 @@
 #include "collision/colliders.h"
 #include "collision/contacts.h"
 #include "core/particles.h"
+#include "core/simd_path.h"
 
 namespace pbdeform::collision {
 
@@ -71,9 +72,10 @@ struct ParticleRigidScratch {
     std::vector<std::uint32_t> staged_count;
 };
 // The particles of [begin, end) within b's bounds swept over the substep, in index order,
-// written to out; returns how many. simd_path false: the portable loop (the same particles).
+// written to out; returns how many. path: the most it may use (portable: the plain loop;
+// every path lists the same particles).
 std::uint32_t rigid_candidates(const P4* x, const float* radius, const Rigid& b, std::size_t begin, std::size_t end,
-                               std::uint32_t* out, bool simd_path = true);
+                               std::uint32_t* out, simd::Path path = simd::Path::avx512);
 // scan: find the candidates among [begin, end) first; else scratch.candidates holds them.
 void solve_particles_rigid(P4* x, const P4* x_prev, const Vec3* v, const ParticleMaterial& mat, Rigid& b,
                            std::uint32_t index, std::size_t begin, std::size_t end, float min_radius,

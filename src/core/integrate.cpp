@@ -225,25 +225,32 @@ __attribute__((target("avx2"))) void advance_avx2(const AdvanceArgs& a, std::siz
 
 }  // namespace
 
-void predict(P4* x, P4* x_prev, Vec3* v, Vec3 dv, double h, std::size_t begin, std::size_t end, bool simd_path) {
+void predict(P4* x, P4* x_prev, Vec3* v, Vec3 dv, double h, std::size_t begin, std::size_t end, simd::Path path) {
 #ifdef PBDEFORM_P4_SIMD
-    if (simd_path && simd::has_avx512()) return predict_avx512(x, x_prev, v, dv, h, begin, end);
+    if (simd::path_for(path) == simd::Path::avx512) return predict_avx512(x, x_prev, v, dv, h, begin, end);
+#else
+    (void)path;
 #endif
     predict_portable(x, x_prev, v, dv, h, begin, end);
 }
 
-void advance(const AdvanceArgs& args, std::size_t begin, std::size_t end, bool simd_path) {
+void advance(const AdvanceArgs& args, std::size_t begin, std::size_t end, simd::Path path) {
 #ifdef PBDEFORM_P4_SIMD
-    if (simd_path && simd::has_avx512()) return advance_avx512(args, begin, end);
-    if (simd_path && simd::has_avx2()) return advance_avx2(args, begin, end);
+    const simd::Path use = simd::path_for(path);
+    if (use == simd::Path::avx512) return advance_avx512(args, begin, end);
+    if (use == simd::Path::avx2) return advance_avx2(args, begin, end);
+#else
+    (void)path;
 #endif
     advance_portable(args, begin, end);
 }
 
 void velocities(const P4* x, const P4* x_prev, Vec3* v, std::uint8_t* done, const std::uint32_t* body,
-                const double* factor, std::size_t begin, std::size_t end, bool simd_path) {
+                const double* factor, std::size_t begin, std::size_t end, simd::Path path) {
 #ifdef PBDEFORM_P4_SIMD
-    if (simd_path && simd::has_avx512()) return velocities_avx512(x, x_prev, v, done, body, factor, begin, end);
+    if (simd::path_for(path) == simd::Path::avx512) return velocities_avx512(x, x_prev, v, done, body, factor, begin, end);
+#else
+    (void)path;
 #endif
     velocities_portable(x, x_prev, v, done, body, factor, begin, end);
 }

@@ -3,6 +3,7 @@
 #pragma once
 
 #include "core/particles.h"
+#include "core/simd_path.h"
 
 #if defined(__x86_64__) && defined(__GNUC__)
 #define PBDEFORM_P4_SIMD 1
@@ -49,6 +50,13 @@ inline bool has_avx512() {
                __builtin_cpu_supports("avx512dq");
     }();
     return yes;
+}
+
+// The path to take when the caller allows up to `cap`.
+inline Path path_for(Path cap) {
+    if (cap >= Path::avx512 && has_avx512()) return Path::avx512;
+    if (cap >= Path::avx2 && has_avx2()) return Path::avx2;
+    return Path::portable;
 }
 
 // Eight records in lanes: positions as 512-bit doubles.
