@@ -109,17 +109,6 @@ PBDEFORM_AVX512 inline void store_records(F4* p, const std::uint32_t* idx, bool 
     _mm_store_ps(&p[idx[7]].x, _mm512_extractf32x4_ps(r.r1, 3));
 }
 
-// Whether links k..k+6 join particles a..a+6 to b..b+6 (a = ia[k], b = ib[k]); reads only
-// those 7 entries.
-PBDEFORM_AVX512 inline bool is_run7(const std::uint32_t* ia, const std::uint32_t* ib) {
-    const __m256i step = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
-    const __m256i ea = _mm256_add_epi32(_mm256_set1_epi32(int(ia[0])), step);
-    const __m256i eb = _mm256_add_epi32(_mm256_set1_epi32(int(ib[0])), step);
-    const __mmask8 m = _mm256_mask_cmpeq_epi32_mask(0x7F, _mm256_maskz_loadu_epi32(0x7F, ia), ea) &
-                       _mm256_mask_cmpeq_epi32_mask(0x7F, _mm256_maskz_loadu_epi32(0x7F, ib), eb);
-    return m == 0x7F;
-}
-
 // One block of 8 links, k..k+7 (kSeven: 7 links k..k+6 along rows, lane 7 the particles
 // a + 7 and b + 7, loaded and stored back unchanged). The vectors and their squared lengths
 // stay in record form (x y z 0 per link); only the per-link scalars (length, step, inverse
@@ -177,19 +166,15 @@ PBDEFORM_AVX512 void project_avx512(const F4* __restrict base, F4* __restrict de
     const __m256 vinv_h2 = _mm256_set1_ps(inv_h2);
     // (Loops, not a lambda: a lambda does not inherit the target attribute, and the block
     // would not be inlined into it.)
+    // The span's sections are link_span's: its whole blocks and blocks of 7 are runs.
     std::size_t k = span.begin;
     for (; k + 8 <= span.sevens; k += 8)
-        project_block_avx512<kLambda, false>(base, delta, ia, ib, rest, alpha, inv_denom, lambda, vinv_h2, k,
-                                             is_run(ia + k, ib + k));
+        project_block_avx512<kLambda, false>(base, delta, ia, ib, rest, alpha, inv_denom, lambda, vinv_h2, k, true);
     project_scalar<kLambda>(base, delta, ia, ib, rest, alpha, inv_denom, lambda, inv_h2, k, span.sevens);
     // A fixed stride of 7: a stride that depended on each block's kind made the next
     // block's index loads wait on this one's test (25% slower).
-    for (k = span.sevens; k + 7 <= span.sevens_end; k += 7) {
-        if (is_run7(ia + k, ib + k))
-            project_block_avx512<kLambda, true>(base, delta, ia, ib, rest, alpha, inv_denom, lambda, vinv_h2, k, true);
-        else  // not the layout's: the plain loop
-            project_scalar<kLambda>(base, delta, ia, ib, rest, alpha, inv_denom, lambda, inv_h2, k, k + 7);
-    }
+    for (k = span.sevens; k + 7 <= span.sevens_end; k += 7)
+        project_block_avx512<kLambda, true>(base, delta, ia, ib, rest, alpha, inv_denom, lambda, vinv_h2, k, true);
     for (k = span.sevens_end; k + 8 <= span.end; k += 8)
         project_block_avx512<kLambda, false>(base, delta, ia, ib, rest, alpha, inv_denom, lambda, vinv_h2, k,
                                              is_run(ia + k, ib + k));
@@ -257,17 +242,6 @@ PBDEFORM_AVX512 void leave_avx512(P4* x, F4* delta, std::size_t begin, std::size
 enum class Block { gathered, run, seven };
 
 #define PBDEFORM_AVX2 __attribute__((target("avx2")))
-
-PBDEFORM_AVX2 inline bool is_run_avx2(const std::uint32_t* ia, const std::uint32_t* ib, bool seven) {
-    const __m256i step = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
-    // A block of 7 reads only its 7 entries.
-    const __m256i m = seven ? _mm256_setr_epi32(-1, -1, -1, -1, -1, -1, -1, 0) : _mm256_set1_epi32(-1);
-    const __m256i ea = _mm256_add_epi32(_mm256_set1_epi32(int(ia[0])), step);
-    const __m256i eb = _mm256_add_epi32(_mm256_set1_epi32(int(ib[0])), step);
-    const __m256i c = _mm256_and_si256(_mm256_cmpeq_epi32(_mm256_maskload_epi32(reinterpret_cast<const int*>(ia), m), ea),
-                                       _mm256_cmpeq_epi32(_mm256_maskload_epi32(reinterpret_cast<const int*>(ib), m), eb));
-    return (_mm256_movemask_ps(_mm256_castsi256_ps(c)) | (seven ? 0x80 : 0)) == 0xFF;
-}
 
 // Per-link values in the block's lane order (a block of 7: 7 entries read, lane 7 zero).
 template <Block K>
@@ -386,34 +360,18 @@ PBDEFORM_AVX2 void project_avx2(const F4* __restrict base, F4* __restrict delta,
     const __m256 vinv_h2 = _mm256_set1_ps(inv_h2);
 #define PBDEFORM_BLOCKS(KIND, ...) \
     blocks_avx2<kLambda, Block::KIND>(base, delta, ia, ib, rest, alpha, inv_denom, lambda, vinv_h2, {__VA_ARGS__})
+    // The span's sections are link_span's: its whole blocks and blocks of 7 are runs (testing
+    // each block again cost 6% of the sweep).
     std::size_t k = span.begin;
-    for (; k + 16 <= span.sevens; k += 16) {
-        if (is_run_avx2(ia + k, ib + k, false) && is_run_avx2(ia + k + 8, ib + k + 8, false))
-            PBDEFORM_BLOCKS(run, k, k + 8);
-        else
-            PBDEFORM_BLOCKS(gathered, k, k + 8);
-    }
+    for (; k + 16 <= span.sevens; k += 16) PBDEFORM_BLOCKS(run, k, k + 8);
     if (k + 8 <= span.sevens) {
-        if (is_run_avx2(ia + k, ib + k, false))
-            PBDEFORM_BLOCKS(run, k);
-        else
-            PBDEFORM_BLOCKS(gathered, k);
+        PBDEFORM_BLOCKS(run, k);
         k += 8;
     }
     project_scalar<kLambda>(base, delta, ia, ib, rest, alpha, inv_denom, lambda, inv_h2, k, span.sevens);
-    // Blocks of 7 at a fixed stride (see project_avx512); any not the layout's take the plain loop.
-    for (k = span.sevens; k + 14 <= span.sevens_end; k += 14) {
-        if (is_run_avx2(ia + k, ib + k, true) && is_run_avx2(ia + k + 7, ib + k + 7, true))
-            PBDEFORM_BLOCKS(seven, k, k + 7);
-        else
-            project_scalar<kLambda>(base, delta, ia, ib, rest, alpha, inv_denom, lambda, inv_h2, k, k + 14);
-    }
-    if (k + 7 <= span.sevens_end) {
-        if (is_run_avx2(ia + k, ib + k, true))
-            PBDEFORM_BLOCKS(seven, k);
-        else
-            project_scalar<kLambda>(base, delta, ia, ib, rest, alpha, inv_denom, lambda, inv_h2, k, k + 7);
-    }
+    // Blocks of 7 at a fixed stride (see project_avx512).
+    for (k = span.sevens; k + 14 <= span.sevens_end; k += 14) PBDEFORM_BLOCKS(seven, k, k + 7);
+    if (k + 7 <= span.sevens_end) PBDEFORM_BLOCKS(seven, k);
     for (k = span.sevens_end; k + 16 <= span.end; k += 16) PBDEFORM_BLOCKS(gathered, k, k + 8);
     if (k + 8 <= span.end) {
         PBDEFORM_BLOCKS(gathered, k);
@@ -502,12 +460,12 @@ void project_links(const F4* base, F4* delta, LinkArrays& l, float inv_h2, const
 
 void project_links(const F4* base, F4* delta, LinkArrays& l, float inv_h2, std::size_t begin, std::size_t end,
                    bool with_lambda, LinkKernel kernel) {
-    project_links(base, delta, l, inv_h2, LinkSpan{begin, end, end, end}, with_lambda, kernel);
+    project_links(base, delta, l, inv_h2, link_span(l.a.data(), l.b.data(), begin, end, 0, 0), with_lambda, kernel);
 }
 
 void project_links(const F4* base, F4* delta, LinkArrays& l, float inv_h2, std::size_t begin, std::size_t end,
                    bool with_lambda) {
-    project_links(base, delta, l, inv_h2, LinkSpan{begin, end, end, end}, with_lambda, kBest);
+    project_links(base, delta, l, inv_h2, link_span(l.a.data(), l.b.data(), begin, end, 0, 0), with_lambda, kBest);
 }
 
 void enter_link_frame(const P4* x, const std::uint32_t* body_of, const P4* origin, F4* base, std::size_t begin,

@@ -56,6 +56,8 @@ bool seven_block_fits(std::uint32_t a0, std::uint32_t b0, std::uint32_t lo, std:
 
 // One colour's links as the layout orders them (runs_first): [begin, sevens) whole blocks of
 // 8 along rows; [sevens, sevens_end) blocks of 7 along rows; [sevens_end, end) the rest. The
+// kernels take those sections on trust: make spans with link_span, again after the links
+// changed. The
 // AVX-512 path sweeps a block of 7 as a block of 8 whose eighth link (particles a0 + 7 and
 // b0 + 7) changes nothing: it loads and stores those records back unchanged, so the layout
 // must keep them in a range no other thread touches (seven_block_fits). Why: a lattice row
