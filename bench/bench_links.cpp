@@ -20,7 +20,8 @@ struct Sweep {
     std::vector<P4> x;
     constraints::LinkArrays links;
     std::vector<std::uint32_t> colour_begin;
-    std::vector<constraints::LinkSpan> spans;  // per colour
+    std::vector<constraints::LinkSpan> spans;  // per colour, with its run blocks' heads as the World has them
+    std::vector<constraints::RunHead> heads;
 };
 
 Sweep make_sweep(int n) {
@@ -63,6 +64,13 @@ Sweep make_sweep(int n) {
     for (std::size_t col = 0; col + 1 < s.colour_begin.size(); ++col)
         s.spans.push_back(constraints::link_span(s.links.a.data(), s.links.b.data(), s.colour_begin[col],
                                                  s.colour_begin[col + 1], 0, std::uint32_t(s.x.size())));
+    std::vector<std::size_t> first;
+    for (const constraints::LinkSpan& span : s.spans) {
+        first.push_back(s.heads.size());
+        s.heads.resize(s.heads.size() + constraints::run_blocks(span));
+        constraints::run_heads(s.links.a.data(), s.links.b.data(), span, s.heads.data() + first.back());
+    }
+    for (std::size_t col = 0; col < s.spans.size(); ++col) s.spans[col].heads = s.heads.data() + first[col];
     constraints::prepare_links(s.x.data(), s.links, 3.6e5f);
     return s;
 }

@@ -149,19 +149,29 @@ TEST(LinkKernel, BlocksOfSevenGiveThePlainSweepsBits) {
         }
     }
     EXPECT_GT(sevens, start.links.size() / 5);  // rows of 15 links: 7 in 15 of those rows' links
+    // The same spans with their run blocks' heads (as the World sweeps them).
+    std::vector<std::vector<constraints::RunHead>> heads;
+    std::vector<constraints::LinkSpan> headed = spans;
+    for (constraints::LinkSpan& span : headed) {
+        heads.emplace_back(constraints::run_blocks(span));
+        constraints::run_heads(start.links.a.data(), start.links.b.data(), span, heads.back().data());
+        span.heads = heads.back().data();
+    }
     const LinkKernel best = constraints::best_link_kernel();
     for (bool with_lambda : {false, true}) {
         std::vector<std::vector<P4>> x;
-        for (int kind = 0; kind < 4; ++kind) {  // the plain scalar sweep, then each path over the spans
-            const LinkKernel kernel = kind == 0 ? LinkKernel::scalar : LinkKernel(kind - 1);
-            if (kernel > best) break;
+        // The plain scalar sweep, then each path over the spans, then over the spans with heads.
+        for (int kind = 0; kind < 7; ++kind) {
+            const LinkKernel kernel = kind == 0 ? LinkKernel::scalar : LinkKernel((kind - 1) % 3);
+            if (kernel > best) continue;
+            const std::vector<constraints::LinkSpan>& sweep_spans = kind >= 4 ? headed : spans;
             KernelCase k = start;
             std::vector<std::uint32_t> body_of(n, 0);
             const std::vector<P4> origin{k.x[n / 2]};
             std::vector<F4> base(n), delta(n);
             for (int sweep = 0; sweep < 5; ++sweep) {
                 constraints::enter_link_frame(k.x.data(), body_of.data(), origin.data(), base.data(), 0, n, kernel);
-                for (const constraints::LinkSpan& span : spans) {
+                for (const constraints::LinkSpan& span : sweep_spans) {
                     if (kind == 0) {
                         constraints::project_links(base.data(), delta.data(), k.links, 3.6e5f, span.begin, span.end, with_lambda,
                                                    kernel);
@@ -188,7 +198,7 @@ TEST(LinkKernel, BlocksOfSevenGiveThePlainSweepsBits) {
             x.push_back(k.x);
         }
         for (std::size_t i = 1; i < x.size(); ++i)
-            EXPECT_EQ(std::memcmp(x[i].data(), x[0].data(), n * sizeof(P4)), 0) << "path " << i - 1 << " lambda " << with_lambda;
+            EXPECT_EQ(std::memcmp(x[i].data(), x[0].data(), n * sizeof(P4)), 0) << "sweep " << i << " lambda " << with_lambda;
         EXPECT_NE(std::memcmp(x[0].data(), start.x.data(), n * sizeof(P4)), 0);
     }
 }

@@ -109,14 +109,15 @@ PBDEFORM_AVX512 inline void store_records(F4* p, const std::uint32_t* idx, bool 
     _mm_store_ps(&p[idx[7]].x, _mm512_extractf32x4_ps(r.r1, 3));
 }
 
-// One block of 8 links, k..k+7 (kSeven: 7 links k..k+6 along rows, lane 7 the particles
+// One block of 8 links, k..k+7, their particles' indices at ra[0..7] and rb[0..7] (a run:
+// ra[0] and rb[0] only) (kSeven: 7 links k..k+6 along rows, lane 7 the particles
 // a + 7 and b + 7, loaded and stored back unchanged). The vectors and their squared lengths
 // stay in record form (x y z 0 per link); only the per-link scalars (length, step, inverse
 // masses) go to 8 lanes and back: about half the shuffles of transposing every record into
 // x, y, z lanes.
 template <bool kLambda, bool kSeven>
 PBDEFORM_AVX512 __attribute__((always_inline)) inline void project_block_avx512(const F4* __restrict base, F4* __restrict delta,
-                                                 const std::uint32_t* __restrict ia, const std::uint32_t* __restrict ib,
+                                                 const std::uint32_t* __restrict ra, const std::uint32_t* __restrict rb,
                                                  const float* __restrict rest, const float* __restrict alpha,
                                                  const float* __restrict inv_denom, float* __restrict lambda,
                                                  __m256 vinv_h2, std::size_t k, bool run) {
@@ -128,8 +129,8 @@ PBDEFORM_AVX512 __attribute__((always_inline)) inline void project_block_avx512(
     const __m512i spread0 = _mm512_setr_epi32(0, 0, 0, 0, 1, 1, 1, 1, 2, 2, 2, 2, 3, 3, 3, 3);
     const __m512i spread1 = _mm512_setr_epi32(4, 4, 4, 4, 5, 5, 5, 5, 6, 6, 6, 6, 7, 7, 7, 7);
     Records8 a, b, p, q;  // a, b: the ends' base records; p, q: their deltas
-    load_records(base, ia + k, run, a), load_records(base, ib + k, run, b);
-    load_records(delta, ia + k, run, p), load_records(delta, ib + k, run, q);
+    load_records(base, ra, run, a), load_records(base, rb, run, b);
+    load_records(delta, ra, run, p), load_records(delta, rb, run, q);
     // d = (a - b) + (p - q), its w lane 0.
     const __m512 d0 = _mm512_add_ps(_mm512_maskz_sub_ps(xyz, a.r0, b.r0), _mm512_maskz_sub_ps(xyz, p.r0, q.r0));
     const __m512 d1 = _mm512_add_ps(_mm512_maskz_sub_ps(xyz, a.r1, b.r1), _mm512_maskz_sub_ps(xyz, p.r1, q.r1));
@@ -154,8 +155,8 @@ PBDEFORM_AVX512 __attribute__((always_inline)) inline void project_block_avx512(
     p.r1 = _mm512_mask_add_ps(p.r1, xyz1, p.r1, _mm512_mul_ps(_mm512_permutexvar_ps(spread1, sp), d1));
     q.r0 = _mm512_mask_sub_ps(q.r0, xyz, q.r0, _mm512_mul_ps(_mm512_permutexvar_ps(spread0, sq), d0));
     q.r1 = _mm512_mask_sub_ps(q.r1, xyz1, q.r1, _mm512_mul_ps(_mm512_permutexvar_ps(spread1, sq), d1));
-    store_records(delta, ia + k, run, p);
-    store_records(delta, ib + k, run, q);
+    store_records(delta, ra, run, p);
+    store_records(delta, rb, run, q);
 }
 
 template <bool kLambda>
@@ -167,16 +168,19 @@ PBDEFORM_AVX512 void project_avx512(const F4* __restrict base, F4* __restrict de
     // (Loops, not a lambda: a lambda does not inherit the target attribute, and the block
     // would not be inlined into it.)
     // The span's sections are link_span's: its whole blocks and blocks of 7 are runs.
+    const RunHead* head = span.heads;
     std::size_t k = span.begin;
-    for (; k + 8 <= span.sevens; k += 8)
-        project_block_avx512<kLambda, false>(base, delta, ia, ib, rest, alpha, inv_denom, lambda, vinv_h2, k, true);
+    for (; k + 8 <= span.sevens; k += 8, head += head != nullptr)
+        project_block_avx512<kLambda, false>(base, delta, head ? &head->a : ia + k, head ? &head->b : ib + k, rest, alpha,
+                                             inv_denom, lambda, vinv_h2, k, true);
     project_scalar<kLambda>(base, delta, ia, ib, rest, alpha, inv_denom, lambda, inv_h2, k, span.sevens);
     // A fixed stride of 7: a stride that depended on each block's kind made the next
     // block's index loads wait on this one's test (25% slower).
-    for (k = span.sevens; k + 7 <= span.sevens_end; k += 7)
-        project_block_avx512<kLambda, true>(base, delta, ia, ib, rest, alpha, inv_denom, lambda, vinv_h2, k, true);
+    for (k = span.sevens; k + 7 <= span.sevens_end; k += 7, head += head != nullptr)
+        project_block_avx512<kLambda, true>(base, delta, head ? &head->a : ia + k, head ? &head->b : ib + k, rest, alpha,
+                                            inv_denom, lambda, vinv_h2, k, true);
     for (k = span.sevens_end; k + 8 <= span.end; k += 8)
-        project_block_avx512<kLambda, false>(base, delta, ia, ib, rest, alpha, inv_denom, lambda, vinv_h2, k,
+        project_block_avx512<kLambda, false>(base, delta, ia + k, ib + k, rest, alpha, inv_denom, lambda, vinv_h2, k,
                                              is_run(ia + k, ib + k));
     project_scalar<kLambda>(base, delta, ia, ib, rest, alpha, inv_denom, lambda, inv_h2, k, span.end);
     // GCC emits no vzeroupper for target("avx...") functions: without it the caller's SSE
@@ -285,30 +289,31 @@ PBDEFORM_AVX2 inline void store_pair_records(F4* p, const std::uint32_t* idx, in
     }
 }
 
-// H blocks of kind K at links k[0], k[1], ...: each stage for all H before the next.
+// H blocks of kind K at links k[0], k[1], ..., their particles' indices at ra[h] and rb[h]
+// (a run: the first only): each stage for all H before the next.
 template <bool kLambda, Block K, int H>
 PBDEFORM_AVX2 __attribute__((always_inline)) inline void blocks_avx2(const F4* __restrict base, F4* __restrict delta,
-                                                                    const std::uint32_t* __restrict ia,
-                                                                    const std::uint32_t* __restrict ib,
                                                                     const float* __restrict rest,
                                                                     const float* __restrict alpha,
                                                                     const float* __restrict inv_denom,
                                                                     float* __restrict lambda, __m256 vinv_h2,
-                                                                    const std::size_t (&k)[H]) {
+                                                                    const std::size_t (&k)[H],
+                                                                    const std::uint32_t* const (&ra)[H],
+                                                                    const std::uint32_t* const (&rb)[H]) {
     const __m256 one = _mm256_set1_ps(1.0f), tiny = _mm256_set1_ps(1e-12f), sign = _mm256_set1_ps(-0.0f);
     __m256 d[H][4], wa[H], wb[H], len[H], sp[H], sq[H];
 #pragma GCC unroll 4
     for (int h = 0; h < H; ++h) {
-        const std::uint32_t *a = ia + k[h], *b = ib + k[h];
-        __m256 ra[4], rb[4];
+        const std::uint32_t *a = ra[h], *b = rb[h];
+        __m256 rec_a[4], rec_b[4];
 #pragma GCC unroll 4
         for (int j = 0; j < 4; ++j) {
-            ra[j] = pair_records<K>(base, a, j), rb[j] = pair_records<K>(base, b, j);
-            d[h][j] = _mm256_add_ps(_mm256_sub_ps(ra[j], rb[j]),
+            rec_a[j] = pair_records<K>(base, a, j), rec_b[j] = pair_records<K>(base, b, j);
+            d[h][j] = _mm256_add_ps(_mm256_sub_ps(rec_a[j], rec_b[j]),
                                     _mm256_sub_ps(pair_records<K>(delta, a, j), pair_records<K>(delta, b, j)));
         }
-        wa[h] = _mm256_shuffle_ps(_mm256_unpackhi_ps(ra[0], ra[1]), _mm256_unpackhi_ps(ra[2], ra[3]), 0xEE);
-        wb[h] = _mm256_shuffle_ps(_mm256_unpackhi_ps(rb[0], rb[1]), _mm256_unpackhi_ps(rb[2], rb[3]), 0xEE);
+        wa[h] = _mm256_shuffle_ps(_mm256_unpackhi_ps(rec_a[0], rec_a[1]), _mm256_unpackhi_ps(rec_a[2], rec_a[3]), 0xEE);
+        wb[h] = _mm256_shuffle_ps(_mm256_unpackhi_ps(rec_b[0], rec_b[1]), _mm256_unpackhi_ps(rec_b[2], rec_b[3]), 0xEE);
     }
 #pragma GCC unroll 4
     for (int h = 0; h < H; ++h) {
@@ -334,7 +339,7 @@ PBDEFORM_AVX2 __attribute__((always_inline)) inline void blocks_avx2(const F4* _
     const __m256 neg0 = _mm256_set1_ps(-0.0f), pos0 = _mm256_setzero_ps();
 #pragma GCC unroll 4
     for (int h = 0; h < H; ++h) {
-        const std::uint32_t *a = ia + k[h], *b = ib + k[h];
+        const std::uint32_t *a = ra[h], *b = rb[h];
         // Register j's steps: lane-half i of sp holds the step of register j's records.
 #define PBDEFORM_SPREAD(J, MASK)                                                                                  \
     store_pair_records<K>(delta, a, J,                                                                                 \
@@ -358,26 +363,36 @@ PBDEFORM_AVX2 void project_avx2(const F4* __restrict base, F4* __restrict delta,
                                 float* __restrict lambda, float inv_h2, const LinkSpan& span_ref) {
     const LinkSpan span = span_ref;  // a copy: the stores through delta could alias a reference
     const __m256 vinv_h2 = _mm256_set1_ps(inv_h2);
-#define PBDEFORM_BLOCKS(KIND, ...) \
-    blocks_avx2<kLambda, Block::KIND>(base, delta, ia, ib, rest, alpha, inv_denom, lambda, vinv_h2, {__VA_ARGS__})
+    // A run block's particle indices: its head, or the link arrays' first entries.
+    const RunHead* head = span.heads;
+    const auto head_a = [&](std::size_t k, std::size_t i) { return head ? &head[i].a : ia + k; };
+    const auto head_b = [&](std::size_t k, std::size_t i) { return head ? &head[i].b : ib + k; };
+#define PBDEFORM_BLOCKS2(KIND, K0, K1, A0, A1, B0, B1) \
+    blocks_avx2<kLambda, Block::KIND, 2>(base, delta, rest, alpha, inv_denom, lambda, vinv_h2, {K0, K1}, {A0, A1}, {B0, B1})
+#define PBDEFORM_BLOCKS1(KIND, K0, A0, B0) \
+    blocks_avx2<kLambda, Block::KIND, 1>(base, delta, rest, alpha, inv_denom, lambda, vinv_h2, {K0}, {A0}, {B0})
     // The span's sections are link_span's: its whole blocks and blocks of 7 are runs (testing
     // each block again cost 6% of the sweep).
-    std::size_t k = span.begin;
-    for (; k + 16 <= span.sevens; k += 16) PBDEFORM_BLOCKS(run, k, k + 8);
+    std::size_t k = span.begin, i = 0;  // i: the run block's number
+    for (; k + 16 <= span.sevens; k += 16, i += 2)
+        PBDEFORM_BLOCKS2(run, k, k + 8, head_a(k, i), head_a(k + 8, i + 1), head_b(k, i), head_b(k + 8, i + 1));
     if (k + 8 <= span.sevens) {
-        PBDEFORM_BLOCKS(run, k);
-        k += 8;
+        PBDEFORM_BLOCKS1(run, k, head_a(k, i), head_b(k, i));
+        k += 8, ++i;
     }
     project_scalar<kLambda>(base, delta, ia, ib, rest, alpha, inv_denom, lambda, inv_h2, k, span.sevens);
     // Blocks of 7 at a fixed stride (see project_avx512).
-    for (k = span.sevens; k + 14 <= span.sevens_end; k += 14) PBDEFORM_BLOCKS(seven, k, k + 7);
-    if (k + 7 <= span.sevens_end) PBDEFORM_BLOCKS(seven, k);
-    for (k = span.sevens_end; k + 16 <= span.end; k += 16) PBDEFORM_BLOCKS(gathered, k, k + 8);
+    for (k = span.sevens; k + 14 <= span.sevens_end; k += 14, i += 2)
+        PBDEFORM_BLOCKS2(seven, k, k + 7, head_a(k, i), head_a(k + 7, i + 1), head_b(k, i), head_b(k + 7, i + 1));
+    if (k + 7 <= span.sevens_end) PBDEFORM_BLOCKS1(seven, k, head_a(k, i), head_b(k, i));
+    for (k = span.sevens_end; k + 16 <= span.end; k += 16)
+        PBDEFORM_BLOCKS2(gathered, k, k + 8, ia + k, ia + k + 8, ib + k, ib + k + 8);
     if (k + 8 <= span.end) {
-        PBDEFORM_BLOCKS(gathered, k);
+        PBDEFORM_BLOCKS1(gathered, k, ia + k, ib + k);
         k += 8;
     }
-#undef PBDEFORM_BLOCKS
+#undef PBDEFORM_BLOCKS1
+#undef PBDEFORM_BLOCKS2
     project_scalar<kLambda>(base, delta, ia, ib, rest, alpha, inv_denom, lambda, inv_h2, k, span.end);
     // See project_avx512.
     _mm256_zeroupper();
@@ -513,6 +528,11 @@ LinkSpan link_span(const std::uint32_t* a, const std::uint32_t* b, std::size_t b
     const std::size_t whole_end = k;
     while (k + 7 <= end && run(k, 7) && seven_block_fits(a[k], b[k], seven_lo, seven_hi)) k += 7;
     return {begin, whole_end, k, end};
+}
+
+void run_heads(const std::uint32_t* a, const std::uint32_t* b, const LinkSpan& span, RunHead* out) {
+    for (std::size_t k = span.begin; k + 8 <= span.sevens; k += 8) *out++ = {a[k], b[k]};
+    for (std::size_t k = span.sevens; k + 7 <= span.sevens_end; k += 7) *out++ = {a[k], b[k]};
 }
 
 void runs_first(const std::uint32_t* a, const std::uint32_t* b, std::size_t begin, std::size_t end,

@@ -63,9 +63,19 @@ bool seven_block_fits(std::uint32_t a0, std::uint32_t b0, std::uint32_t lo, std:
 // must keep them in a range no other thread touches (seven_block_fits). Why: a lattice row
 // of N - 1 links ends in 7 links when N is a multiple of 8 (28% of cube-16's links, 18% of
 // cube-24's), and those went through the gathered path at about twice a row block's cost.
+// heads, when given: the first particles (a0, b0) of its run blocks, whole blocks then blocks
+// of 7 (run_heads), so the kernels read two indices a block instead of the link arrays' 16
+// (cube-N's link stream 25% smaller: the run blocks are 90% of its links).
+struct RunHead {
+    std::uint32_t a, b;
+};
 struct LinkSpan {
     std::size_t begin, sevens, sevens_end, end;
+    const RunHead* heads = nullptr;
 };
+// How many run blocks a span has, and their heads into out[0, run_blocks(span)).
+inline std::size_t run_blocks(const LinkSpan& s) { return (s.sevens - s.begin) / 8 + (s.sevens_end - s.sevens) / 7; }
+void run_heads(const std::uint32_t* a, const std::uint32_t* b, const LinkSpan& span, RunHead* out);
 
 // The span of links [begin, end) of one colour as runs_first laid them out: its whole row
 // blocks, then its blocks of 7 that fit [seven_lo, seven_hi) (seven_block_fits), checked

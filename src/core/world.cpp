@@ -236,12 +236,20 @@ void World::State::find_segment_tails() {
     const std::size_t segments = segment_begin.size() - 1;
     segment_tail.resize(segments);
     segment_sevens.resize(segments);
+    segment_heads.resize(segments);
+    // Every run block holds 7 links or more: with this capacity, re-deriving the heads after
+    // links snapped (inside a step) never allocates.
+    if (run_heads.capacity() < links.size() / 7 + 1) run_heads.reserve(links.size() / 7 + 1);
+    run_heads.clear();
     const std::size_t colours = segments / link_groups();
     for (std::size_t g = 0; g < segments; ++g) {
         const auto [lo, hi] = seven_range(colours > 0 ? g / colours : 0);
         const constraints::LinkSpan span =
             constraints::link_span(links.a.data(), links.b.data(), segment_begin[g], segment_begin[g + 1], lo, hi);
         segment_tail[g] = std::uint32_t(span.sevens), segment_sevens[g] = std::uint32_t(span.sevens_end);
+        segment_heads[g] = std::uint32_t(run_heads.size());
+        run_heads.resize(run_heads.size() + constraints::run_blocks(span));
+        constraints::run_heads(links.a.data(), links.b.data(), span, run_heads.data() + segment_heads[g]);
     }
 }
 
@@ -484,7 +492,8 @@ void World::State::sweep_group(std::size_t g, bool backwards, float inv_h2, bool
         // One call: the whole blocks come first, so the kernel's blocks are the same.
         const std::size_t si = g * colours + c;
         constraints::project_links(link_base(), link_delta(), links, inv_h2,
-                                   {seg[c], segment_tail[si], segment_sevens[si], seg[c + 1]}, with_lambda);
+                                   {seg[c], segment_tail[si], segment_sevens[si], seg[c + 1], run_heads.data() + segment_heads[si]},
+                                   with_lambda);
     }
 }
 

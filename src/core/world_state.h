@@ -158,6 +158,9 @@ struct World::State {
     // cutting a colour between workers), and where its blocks of 7 end (constraints::LinkSpan),
     // both derived from the layout.
     std::vector<std::uint32_t> segment_tail, segment_sevens;
+    // The run blocks' heads (constraints::run_heads), segment by segment from segment_heads[g].
+    std::vector<constraints::RunHead> run_heads;
+    std::vector<std::uint32_t> segment_heads;
     void find_segment_tails();
     // The particles the blocks of 7 of segment group `group` may load and store back: its
     // domain's, or none (an empty range).
