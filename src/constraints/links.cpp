@@ -270,22 +270,24 @@ PBDEFORM_AVX2 inline void store_link_lanes(float* f, __m256 v) {
         _mm256_storeu_ps(f, v);
 }
 
-// Register j of a block's records in `p` (see Block).
+// Register j of a block's records in `p` (see Block): a gathered block's from its indices
+// idx, a run's from its first record `first` (read once: every store through the vector
+// types may alias the indices, so idx[0] would be loaded again at each use).
 template <Block K>
-PBDEFORM_AVX2 inline __m256 pair_records(const F4* p, const std::uint32_t* idx, int j) {
+PBDEFORM_AVX2 inline __m256 pair_records(const F4* p, const std::uint32_t* idx, std::uint32_t first, int j) {
     if constexpr (K == Block::gathered)
         return _mm256_insertf128_ps(_mm256_castps128_ps256(_mm_load_ps(&p[idx[j]].x)), _mm_load_ps(&p[idx[j + 4]].x), 1);
     else
-        return _mm256_loadu_ps(&p[idx[0]].x + 8 * j);
+        return _mm256_loadu_ps(&p[first].x + 8 * j);
 }
 
 template <Block K>
-PBDEFORM_AVX2 inline void store_pair_records(F4* p, const std::uint32_t* idx, int j, __m256 r) {
+PBDEFORM_AVX2 inline void store_pair_records(F4* p, const std::uint32_t* idx, std::uint32_t first, int j, __m256 r) {
     if constexpr (K == Block::gathered) {
         _mm_store_ps(&p[idx[j]].x, _mm256_castps256_ps128(r));
         _mm_store_ps(&p[idx[j + 4]].x, _mm256_extractf128_ps(r, 1));
     } else {
-        _mm256_storeu_ps(&p[idx[0]].x + 8 * j, r);
+        _mm256_storeu_ps(&p[first].x + 8 * j, r);
     }
 }
 
@@ -302,15 +304,18 @@ PBDEFORM_AVX2 __attribute__((always_inline)) inline void blocks_avx2(const F4* _
                                                                     const std::uint32_t* const (&rb)[H]) {
     const __m256 one = _mm256_set1_ps(1.0f), tiny = _mm256_set1_ps(1e-12f), sign = _mm256_set1_ps(-0.0f);
     __m256 d[H][4], wa[H], wb[H], len[H], sp[H], sq[H];
+    std::uint32_t first_a[H], first_b[H];  // a run's first records
+#pragma GCC unroll 4
+    for (int h = 0; h < H; ++h) first_a[h] = K == Block::gathered ? 0 : ra[h][0], first_b[h] = K == Block::gathered ? 0 : rb[h][0];
 #pragma GCC unroll 4
     for (int h = 0; h < H; ++h) {
         const std::uint32_t *a = ra[h], *b = rb[h];
         __m256 rec_a[4], rec_b[4];
 #pragma GCC unroll 4
         for (int j = 0; j < 4; ++j) {
-            rec_a[j] = pair_records<K>(base, a, j), rec_b[j] = pair_records<K>(base, b, j);
-            d[h][j] = _mm256_add_ps(_mm256_sub_ps(rec_a[j], rec_b[j]),
-                                    _mm256_sub_ps(pair_records<K>(delta, a, j), pair_records<K>(delta, b, j)));
+            rec_a[j] = pair_records<K>(base, a, first_a[h], j), rec_b[j] = pair_records<K>(base, b, first_b[h], j);
+            d[h][j] = _mm256_add_ps(_mm256_sub_ps(rec_a[j], rec_b[j]), _mm256_sub_ps(pair_records<K>(delta, a, first_a[h], j),
+                                                                                     pair_records<K>(delta, b, first_b[h], j)));
         }
         wa[h] = _mm256_shuffle_ps(_mm256_unpackhi_ps(rec_a[0], rec_a[1]), _mm256_unpackhi_ps(rec_a[2], rec_a[3]), 0xEE);
         wb[h] = _mm256_shuffle_ps(_mm256_unpackhi_ps(rec_b[0], rec_b[1]), _mm256_unpackhi_ps(rec_b[2], rec_b[3]), 0xEE);
@@ -342,12 +347,12 @@ PBDEFORM_AVX2 __attribute__((always_inline)) inline void blocks_avx2(const F4* _
         const std::uint32_t *a = ra[h], *b = rb[h];
         // Register j's steps: lane-half i of sp holds the step of register j's records.
 #define PBDEFORM_SPREAD(J, MASK)                                                                                  \
-    store_pair_records<K>(delta, a, J,                                                                                 \
-                     _mm256_add_ps(pair_records<K>(delta, a, J),                                                       \
-                                   _mm256_blend_ps(_mm256_mul_ps(_mm256_permute_ps(sp[h], J * 0x55), d[h][J]), neg0, MASK))); \
-    store_pair_records<K>(delta, b, J,                                                                                 \
-                     _mm256_sub_ps(pair_records<K>(delta, b, J),                                                       \
-                                   _mm256_blend_ps(_mm256_mul_ps(_mm256_permute_ps(sq[h], J * 0x55), d[h][J]), pos0, MASK)));
+    store_pair_records<K>(delta, a, first_a[h], J,                                                                    \
+                          _mm256_add_ps(pair_records<K>(delta, a, first_a[h], J),                                     \
+                                        _mm256_blend_ps(_mm256_mul_ps(_mm256_permute_ps(sp[h], J * 0x55), d[h][J]), neg0, MASK))); \
+    store_pair_records<K>(delta, b, first_b[h], J,                                                                    \
+                          _mm256_sub_ps(pair_records<K>(delta, b, first_b[h], J),                                     \
+                                        _mm256_blend_ps(_mm256_mul_ps(_mm256_permute_ps(sq[h], J * 0x55), d[h][J]), pos0, MASK)));
         PBDEFORM_SPREAD(0, 0x88)
         PBDEFORM_SPREAD(1, 0x88)
         PBDEFORM_SPREAD(2, 0x88)
