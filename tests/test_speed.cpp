@@ -385,6 +385,13 @@ TEST(AdaptiveThreads, KeepsTheFasterModeAndProbesOnlyFromSerial) {
         int serial = 0;
         for (int i = 0; i < 500; ++i) serial += !run(w, i == 100 ? 3.0 : 1.0, 2).parallel;
         EXPECT_EQ(serial, 0);
+        // Nor does one run held up for ten times as long by the host.
+        for (int i = 0; i < 100; ++i) serial += !run(w, i == 10 ? 10.0 : 1.0, 2).parallel;
+        EXPECT_EQ(serial, 0);
+        // Parallel runs slower than serial ones in a row do, within a few runs.
+        int until = 0;
+        while (run(w, 3, 2).parallel && until < 100) ++until;
+        EXPECT_LE(until, 6);
     }
     {
         // Serial faster (another process holds a core): 2 parallel runs in every 50, the

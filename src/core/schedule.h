@@ -95,8 +95,16 @@ inline RunMode choose_mode(WaitState& waits) {
 }
 inline void record_run(WaitState& waits, const RunMode& mode, double ms) {
     double& avg = mode.parallel ? waits.parallel_ms : waits.serial_ms;
-    // A slow average otherwise, so one slow run (the host's) does not switch modes.
-    avg = avg < 0 || mode.probe ? ms : 0.75 * avg + 0.25 * ms;
+    if (avg < 0 || mode.probe) {
+        avg = ms;
+        return;
+    }
+    // A slow average, and one run counts at most twice it: a run the host held up (a worker
+    // off its core for a time slice: 5-10x a frame) moves it by a quarter at most, so only
+    // runs slower in a row switch modes. Unclamped, one such run sent a two-thread cube-24
+    // world serial until the next probe, 50 runs later: 1.35x over a paired benchmark run
+    // where the stages gave 1.84x.
+    avg = 0.75 * avg + 0.25 * std::min(ms, 2 * avg);
 }
 
 template <class Run>
