@@ -37,6 +37,20 @@ std::vector<pbdeform::simd::Path> vector_paths() {
     return out;
 }
 
+// How many particles list(path, out) finds on the portable path, after checking that every
+// vector path lists the same ones in the same order (n: room for the list).
+template <class List>
+std::size_t listed_on_every_path(std::size_t n, List list) {
+    std::vector<std::uint32_t> portable(n);
+    const std::size_t count = list(pbdeform::simd::Path::portable, portable.data());
+    for (pbdeform::simd::Path path : vector_paths()) {
+        std::vector<std::uint32_t> found(n);
+        EXPECT_EQ(list(path, found.data()), count) << "path " << int(path);
+        EXPECT_TRUE(std::equal(found.begin(), found.begin() + std::ptrdiff_t(count), portable.begin())) << int(path);
+    }
+    return count;
+}
+
 using namespace pbdeform;
 using constraints::LinkKernel;
 
@@ -232,15 +246,11 @@ TEST(PlaneCandidates, VectorPathListsTheSameParticles) {
         std::vector<collision::ColliderRt> planes;
         for (std::size_t c = 0; c < count; ++c) planes.push_back(collision::make_collider({all[c]}, nullptr));
         for (auto [b, e] : {std::pair<std::size_t, std::size_t>{0, x.size()}, {3, 998}, {5, 12}}) {
-            std::vector<std::uint32_t> portable(x.size());
-            const std::size_t n_port =
-                collision::planes_in_reach(x.data(), radius.data(), planes, b, e, portable.data(), simd::Path::portable);
-            for (simd::Path path : vector_paths()) {
-                std::vector<std::uint32_t> found(x.size());
-                const std::size_t n = collision::planes_in_reach(x.data(), radius.data(), planes, b, e, found.data(), path);
-                ASSERT_EQ(n, n_port) << count << " planes, path " << int(path);
-                EXPECT_TRUE(std::equal(found.begin(), found.begin() + std::ptrdiff_t(n), portable.begin())) << int(path);
-            }
+            SCOPED_TRACE(std::to_string(count) + " planes");
+            const std::size_t lo = b, hi = e;  // (clang 14 captures no structured bindings)
+            const std::size_t n_port = listed_on_every_path(x.size(), [&](simd::Path path, std::uint32_t* out) {
+                return collision::planes_in_reach(x.data(), radius.data(), planes, lo, hi, out, path);
+            });
             if (e - b > 100) {
                 EXPECT_GT(n_port, 0u);
             }
@@ -265,15 +275,10 @@ TEST(RigidCandidates, VectorPathListsTheSameParticles) {
     ball.active = true;
     collision::predict(ball, {0, 0, 0}, 0.05f);  // swept 0.25 m along x
     for (auto [b, e] : {std::pair<std::size_t, std::size_t>{0, x.size()}, {3, 998}, {5, 12}}) {
-        std::vector<std::uint32_t> portable(x.size());
-        const std::uint32_t n_port =
-            collision::rigid_candidates(x.data(), radius.data(), ball, b, e, portable.data(), simd::Path::portable);
-        for (simd::Path path : vector_paths()) {
-            std::vector<std::uint32_t> found(x.size());
-            const std::uint32_t n = collision::rigid_candidates(x.data(), radius.data(), ball, b, e, found.data(), path);
-            ASSERT_EQ(n, n_port) << int(path);
-            EXPECT_TRUE(std::equal(found.begin(), found.begin() + n, portable.begin())) << int(path);
-        }
+        const std::size_t lo = b, hi = e;  // (clang 14 captures no structured bindings)
+        const std::size_t n_port = listed_on_every_path(x.size(), [&](simd::Path path, std::uint32_t* out) {
+            return std::size_t(collision::rigid_candidates(x.data(), radius.data(), ball, lo, hi, out, path));
+        });
         if (e - b > 100) {
             EXPECT_GT(n_port, 20u);
             EXPECT_LT(n_port, e - b - 100);
