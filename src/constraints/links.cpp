@@ -341,7 +341,7 @@ PBDEFORM_AVX2 __attribute__((always_inline)) inline void blocks_avx2(const F4* _
         const __m256 s = _mm256_mul_ps(dl, inv_len);
         sp[h] = _mm256_mul_ps(s, wa[h]), sq[h] = _mm256_mul_ps(s, wb[h]);
     }
-    const __m256 neg0 = _mm256_set1_ps(-0.0f), pos0 = _mm256_setzero_ps();
+    const __m256 neg0 = sign, pos0 = _mm256_setzero_ps();  // x + -0 and x - +0 are x
 #pragma GCC unroll 4
     for (int h = 0; h < H; ++h) {
         const std::uint32_t *a = ra[h], *b = rb[h];
