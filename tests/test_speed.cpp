@@ -457,7 +457,7 @@ void expect_valid_link_layout(const World& w) {
                     if (domains > 1 && g < domains) {
                         EXPECT_GE(p, core::piece_begin(n, g, domains));
                         EXPECT_LT(p, core::piece_begin(n, g + 1, domains));
-                    } else if (domains > 1 && s.cross_tickets > 1) {
+                    } else if (domains > 1 && s.cross_tickets > 1 && !(s.middle_cut_split() && g == s.corner_group())) {
                         EXPECT_TRUE(cut_of[p] == SIZE_MAX || cut_of[p] == g) << "particle " << p << " on two cuts";
                         cut_of[p] = g;
                     }
@@ -495,7 +495,7 @@ TEST(Sweep, LinkDomainsFollowTheLayout) {
     const auto domains = [](const World& w) { return std::pair{w.internal_state().link_domains, w.internal_state().cross_tickets}; };
     {
         World w = hit_world(Sweep::shuffled);  // cube-24: slabs of 6 layers, 9% cross links
-        EXPECT_EQ(domains(w), (std::pair<std::uint16_t, std::uint16_t>{4, 3}));
+        EXPECT_EQ(domains(w), (std::pair<std::uint16_t, std::uint16_t>{4, 4}));  // the middle cut split
         expect_valid_link_layout(w);
         // Rows of 23 links end in 7: 8 of the 13 directions, less the cross links'.
         EXPECT_GT(links_in_sevens(w), w.link_count() / 7);
@@ -503,7 +503,7 @@ TEST(Sweep, LinkDomainsFollowTheLayout) {
     {
         World w;
         w.add_body(test::lattice_cube(16, 0.1f, {0, 0, 0}, 4.096f, 1e-5f));  // 4 slabs: 14% cross
-        EXPECT_EQ(domains(w), (std::pair<std::uint16_t, std::uint16_t>{2, 1}));
+        EXPECT_EQ(domains(w), (std::pair<std::uint16_t, std::uint16_t>{2, 1}));  // its one cut too small to split
         expect_valid_link_layout(w);
         EXPECT_GT(links_in_sevens(w), w.link_count() / 4);  // rows of 15 links
         w.add_body(test::lattice_cube(10, 0.1f, {3, 0, 0}, 1.0f, 1e-5f));
@@ -514,7 +514,40 @@ TEST(Sweep, LinkDomainsFollowTheLayout) {
         // cross links are taken for 8.
         World w;
         w.add_body(test::lattice_cube(48, 0.1f, {0, 0, 0}, 110.592f, 1e-5f));
-        EXPECT_EQ(domains(w), (std::pair<std::uint16_t, std::uint16_t>{8, 7}));
+        EXPECT_EQ(domains(w), (std::pair<std::uint16_t, std::uint16_t>{8, 8}));
+        expect_valid_link_layout(w);
+    }
+    {
+        // The split middle cut's corner: the links between its halves, a lattice layer's
+        // rows 11 and 12 (3 directions x 2 x 24 columns, less the edges).
+        World w = hit_world(Sweep::shuffled);
+        const World::State& s = w.internal_state();
+        ASSERT_TRUE(s.middle_cut_split());
+        const std::size_t colours = s.colour_order.size(), g = s.corner_group();
+        const std::size_t corner = s.segment_begin[(g + 1) * colours] - s.segment_begin[g * colours];
+        const std::size_t half = s.segment_begin[(s.link_domains + 2) * colours] - s.segment_begin[(s.link_domains + 1) * colours];
+        EXPECT_GT(corner, 100u);
+        EXPECT_LT(corner, 160u);
+        EXPECT_GT(half, 10 * corner);
+    }
+    {
+        // Particles numbered at random within each layer: the layers (so the domains and
+        // cuts) stay, but half the middle cut's links would join its halves: no split.
+        World w;
+        BodySettings b = test::lattice_cube(24, 0.1f, {0, 0, 0}, 13.824f, 1e-5f);
+        const std::uint32_t layer = 24 * 24, n = std::uint32_t(b.cage.positions.size());
+        std::vector<std::uint32_t> to(n);
+        std::iota(to.begin(), to.end(), 0u);
+        std::mt19937 rng(5);
+        for (std::uint32_t l = 0; l < n; l += layer) std::shuffle(to.begin() + l, to.begin() + l + layer, rng);
+        std::vector<Vec3> moved(n);
+        for (std::uint32_t i = 0; i < n; ++i) moved[to[i]] = b.cage.positions[i];
+        b.cage.positions = moved;
+        for (Link& l : b.cage.links) l = {to[l[0]], to[l[1]]};
+        b.cage.link_colours.clear();
+        b.cage.lattice_dims = {};
+        w.add_body(b);
+        EXPECT_EQ(domains(w), (std::pair<std::uint16_t, std::uint16_t>{4, 3}));
         expect_valid_link_layout(w);
     }
     {

@@ -250,8 +250,9 @@ void World::restore_snapshot(std::span<const std::byte> snapshot) {
     d.segment_begin = rd.get_vec<std::uint32_t>();
     d.colour_order = rd.get_vec<std::uint32_t>();
     d.colour_order_seeded = rd.get<std::uint64_t>();
-    const std::size_t groups = d.link_domains == 1 ? 1 : 2 * std::size_t(d.link_domains) - 1;
-    if (d.link_domains < 1 || (d.cross_tickets != 1 && d.cross_tickets + 1 != d.link_domains) || d.segment_begin.empty() ||
+    const bool split = d.link_domains > 1 && d.cross_tickets == d.link_domains;  // State::middle_cut_split
+    const std::size_t groups = d.link_domains == 1 ? 1 : 2 * std::size_t(d.link_domains) - 1 + (split ? 2 : 0);
+    if (d.link_domains < 1 || (d.cross_tickets != 1 && d.cross_tickets + 1 != d.link_domains && !split) || d.segment_begin.empty() ||
         d.segment_begin.front() != 0 || d.segment_begin.back() != link_slots ||
         groups * d.colour_order.size() + 1 != d.segment_begin.size())
         refuse("invalid link layout");

@@ -86,6 +86,11 @@ namespace {
 constexpr std::uint32_t kMaxDomains = 8, kMinDomainLinks = 8192;
 constexpr double kMaxCrossShare = 0.10, kMaxCrossShareLarge = 0.15;
 constexpr std::size_t kLargeDomainBytes = 512 * 1024;
+// The middle cut is split in two when it has this many links or more, at most 1 in
+// kMaxCornerShare of them joining the halves. Measured on 2 threads, the two worlds' frames
+// alternated in one process: cube-24 (4900 links in the cut) -2.5%, cube-48 (20000) -2%,
+// cube-16 (2900) +5%: halves of 55 links a colour cost more than they save.
+constexpr std::size_t kMinSplitLinks = 4096, kMaxCornerShare = 8;
 static_assert(kMaxDomains <= core::kMaxTickets && collision::ContactBuffer::kMaxPieces <= core::kMaxTickets);
 // The domain of particle p when n particles are cut into d ranges at n j / d.
 std::uint32_t domain_of(std::uint32_t p, std::size_t n, std::uint32_t d) {
@@ -153,6 +158,40 @@ void World::State::rebuild_links() {
         }
         if (independent) {
             cross_tickets = std::uint16_t(domains - 1);
+            // Domains come in powers of two, so the cuts are odd in number and one worker of
+            // two would sweep one cut more than the other (cube-24 on 2 threads: 2 cuts of 7 us
+            // against 1). So the middle cut is cut again, across: a particle on one of its
+            // sides is in the first half when it lies in the first half of the index range
+            // that side's cut particles span (a lattice layer: half its rows). Links with both
+            // ends in one half join that half; the few joining the halves, the corner, are
+            // swept alone after the cuts. Not when the numbering leaves the corner large, nor
+            // for a small cut.
+            const std::uint32_t middle = (domains - 1) / 2, g_middle = domains + middle;
+            std::uint32_t lo[2] = {UINT32_MAX, UINT32_MAX}, hi[2] = {0, 0};
+            std::size_t in_middle = 0;
+            for (std::size_t k = 0; k < m; ++k) {
+                if (group[k] != g_middle) continue;
+                ++in_middle;
+                for (std::uint32_t p : {ends_a[k], ends_b[k]}) {
+                    const int side = domain_of(p, n, domains) != middle;
+                    lo[side] = std::min(lo[side], p), hi[side] = std::max(hi[side], p);
+                }
+            }
+            const auto second_half = [&](std::uint32_t p) {
+                const int side = domain_of(p, n, domains) != middle;
+                return 2 * std::uint64_t(p - lo[side]) >= std::uint64_t(hi[side] - lo[side]) + 1;
+            };
+            std::size_t corner = 0;
+            for (std::size_t k = 0; k < m; ++k)
+                corner += group[k] == g_middle && second_half(ends_a[k]) != second_half(ends_b[k]);
+            if (in_middle >= kMinSplitLinks && corner * kMaxCornerShare <= in_middle) {
+                cross_tickets = std::uint16_t(domains);
+                for (std::size_t k = 0; k < m; ++k) {
+                    if (group[k] != g_middle) continue;
+                    const bool a2 = second_half(ends_a[k]), b2 = second_half(ends_b[k]);
+                    group[k] = a2 != b2 ? 2 * domains : a2 ? 2 * domains - 1 : g_middle;
+                }
+            }
         } else {
             for (std::size_t k = 0; k < m; ++k) group[k] = std::min(group[k], domains);
         }
@@ -323,6 +362,7 @@ enum Op : std::uint8_t {
     kColour,         // parallel over one colour's links; arg: position in the sweep | kReverse
     kDomains,        // one ticket per link domain, each through all colours; arg: kReverse or 0
     kCross,          // the cross links, one ticket per cut (or one); arg: kReverse or 0
+    kCorner,         // serial: the split middle cut's corner (State::corner_group); arg: kReverse or 0
     kLeaveLinks,     // parallel over particles: the link sweep's corrections into the positions
     kMaterials,      // external: tets and shape matching; arg: 1 for the backward half
     kPairs,          // serial: particle-particle contacts
@@ -395,7 +435,9 @@ void World::State::build_schedule(int workers) {
                     const std::uint32_t first = it > 0 ? 0 : sub == 0 ? kWithPredict : kWithVelocities;
                     add(kDomains, kConstraints, link_domains, sub, direction | first);
                     add(kCross, kConstraints, cross_tickets, sub, direction);
+                    if (middle_cut_split()) add(kCorner, kConstraints, 1, sub, direction);
                 } else {
+                    if (middle_cut_split()) add(kCorner, kConstraints, 1, sub, direction);
                     add(kCross, kConstraints, cross_tickets, sub, direction);
                     add(kDomains, kConstraints, link_domains, sub, direction);
                 }
@@ -583,10 +625,14 @@ void World::State::run_stage(const core::Stage& stage, std::size_t piece, std::s
         break;
     case kCross:
         if (pieces > 1) {
-            sweep_group(link_domains + piece, (stage.arg & kReverse) != 0, inv_h2, with_lambda);
+            sweep_group(cross_group(piece), (stage.arg & kReverse) != 0, inv_h2, with_lambda);
         } else {
-            for (std::size_t g = link_domains; g < link_groups(); ++g) sweep_group(g, (stage.arg & kReverse) != 0, inv_h2, with_lambda);
+            for (std::size_t g = link_domains; g + 1 < 2 * std::size_t(link_domains); ++g)
+                sweep_group(g, (stage.arg & kReverse) != 0, inv_h2, with_lambda);
         }
+        break;
+    case kCorner:
+        sweep_group(corner_group(), (stage.arg & kReverse) != 0, inv_h2, with_lambda);
         break;
     case kMaterials:
         materials.project(x.data(), *exec, h, with_lambda, stage.arg != 0);

@@ -46,8 +46,23 @@ struct World::State {
     constraints::LinkArrays links;
     std::vector<std::uint32_t> segment_begin;
     std::uint16_t link_domains = 1;   // 1: no domains, one group, colours cut between workers
-    std::uint16_t cross_tickets = 1;  // cross-link groups swept in parallel (one per cut), or 1
-    std::size_t link_groups() const { return link_domains == 1 ? 1 : 2 * std::size_t(link_domains) - 1; }
+    // Cross-link groups swept in parallel: one per cut, or one more when the middle cut is
+    // split in two (link_domains of them), or 1 (all cross links in one group).
+    std::uint16_t cross_tickets = 1;
+    // Groups: the domains [0, D), the cuts [D, 2D - 1); with the middle cut split, its second
+    // half (2D - 1) and its corner (2D), the links joining the two halves, swept alone after.
+    bool middle_cut_split() const { return link_domains > 1 && cross_tickets == link_domains; }
+    std::size_t link_groups() const {
+        return link_domains == 1 ? 1 : 2 * std::size_t(link_domains) - 1 + (middle_cut_split() ? 2 : 0);
+    }
+    std::size_t corner_group() const { return 2 * std::size_t(link_domains); }
+    // The group of the cross stage's ticket t: the cuts in order, the middle one's halves
+    // side by side, so each worker's share of tickets is a run of neighbouring cuts.
+    std::size_t cross_group(std::size_t t) const {
+        const std::size_t d = link_domains, middle = (d - 1) / 2;
+        if (!middle_cut_split() || t <= middle) return d + t;
+        return t == middle + 1 ? 2 * d - 1 : d + t - 1;
+    }
     // The link sweep's frame (constraints/links.h): positions relative to each body's origin,
     // the sweep's corrections (zero between sweeps), the origins (set each substep).
     // Both in one buffer (constraints::link_frame_delta_at).
