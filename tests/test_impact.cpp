@@ -1,12 +1,17 @@
 // The flagship scene, examples/impact.json: the cube deforms during the hit and, being
-// elastic, recovers its shape afterwards.
+// elastic, recovers its shape afterwards. And issue 8's cube-24 hit (examples/cube24.json),
+// the benchmark scene: the cube survives it on the parallel path.
 #include <gtest/gtest.h>
 
 #include <Eigen/Dense>
 #include <algorithm>
+#include <cmath>
+#include <variant>
 #include <vector>
 
+#include "pbdeform/executor.h"
 #include "pbdeform/scene.h"
+#include "test_util.h"
 
 using namespace pbdeform;
 
@@ -59,4 +64,44 @@ TEST(ImpactScene, CubeDentsDuringTheHitAndRecovers) {
     EXPECT_GT(w.center_of_mass(cube).x, 0.05f);
     std::printf("impact: shape error %.2f mm resting, %.1f mm during the hit, %.2f mm at the end\n", before * 1e3,
                 during * 1e3, after * 1e3);
+}
+
+// Issue 8's survival criterion, on the scene the speed figures are measured on (10 substeps
+// x 1 iteration, two threads): the 10 kg ball at 10 m/s dents the 24^3 lattice but never
+// gets inside it (no particle sinks more than 5 mm into the ball; measured: 0) or through it
+// (the ball's centre stays on the -x side of the cube's centre of mass), and once the cube
+// has settled no lattice cell is inside out. Jolt and Bullet lost cells at this size.
+TEST(ImpactScene, Cube24SurvivesTheHitOnTwoThreads) {
+    auto loaded = io::load_scene(PBDEFORM_SOURCE_DIR "/examples/cube24.json");
+    ASSERT_TRUE(loaded.ok());
+    const io::Scene& scene = *loaded.scene;
+    World w = io::make_world(scene);
+    auto tbb2 = make_tbb_executor(2);
+    w.set_executor(tbb2.get());
+    const BodyId cube = w.body_at(0);
+    const ColliderId ball = w.collider_at(1);
+    const float ball_radius = std::get<Sphere>(scene.colliders[1].settings.shape).radius;
+    const float particle_radius = scene.bodies[0].radius;
+    const long frames = std::lround(scene.duration / double(scene.solver.dt));
+    float deepest = -1;  // deepest a particle centre got inside the ball's surface (m; < 0: outside)
+    bool through = false, touched = false;
+    for (long f = 1; f <= frames; ++f) {
+        w.step(scene.solver.dt);
+        const ColliderState b = w.collider_state(ball);
+        if (!b.active) continue;
+        for (const Vec3& p : w.positions(cube)) {
+            const float depth = ball_radius - length(p - b.position);
+            deepest = std::max(deepest, depth);
+            touched = touched || depth > -particle_radius - 0.01f;
+        }
+        through = through || b.position.x > w.center_of_mass(cube).x;
+    }
+    ASSERT_FALSE(w.find_non_finite().has_value());
+    EXPECT_TRUE(touched) << "the ball must reach the cube";
+    EXPECT_LT(deepest, 0.005f - particle_radius) << "a particle sank more than 5 mm into the ball";
+    EXPECT_FALSE(through);
+    EXPECT_EQ(test::inverted_cells(w.positions(cube), scene.bodies[0].cage.lattice_dims), 0);
+    EXPECT_LT(w.max_penetration(), 0.005f);
+    std::printf("cube-24 hit: the particle centres came within %.1f mm of the ball's surface (contact at %.0f mm)\n",
+                -deepest * 1e3, particle_radius * 1e3);
 }
