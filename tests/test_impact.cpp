@@ -70,7 +70,7 @@ TEST(ImpactScene, CubeDentsDuringTheHitAndRecovers) {
 // x 1 iteration, two threads): the 10 kg ball at 10 m/s dents the 24^3 lattice but never
 // gets inside it (no particle sinks more than 5 mm into the ball; measured: 0) or through it
 // (the ball's centre stays on the -x side of the cube's centre of mass), and once the cube
-// has settled no lattice cell is inside out. Jolt and Bullet lost cells at this size.
+// has settled no lattice cell is inside out (issue 8 saw Jolt and Bullet lose cells here).
 TEST(ImpactScene, Cube24SurvivesTheHitOnTwoThreads) {
     auto loaded = io::load_scene(PBDEFORM_SOURCE_DIR "/examples/cube24.json");
     ASSERT_TRUE(loaded.ok());
