@@ -164,6 +164,8 @@ void report_mesh_cages(const io::Scene& scene) {
                   << " of " << r.grid_points << " grid points " << r.grid[0] << " x " << r.grid[1] << " x " << r.grid[2]
                   << "; " << r.flipped_faces << " flipped faces turned, " << r.open_edges << " open edges)\n";
     }
+    for (std::size_t b = 0; b < scene.bodies.size() && b < scene.materials.size(); ++b)
+        if (scene.materials[b]) std::cerr << "pbdeform: " << scene.materials[b]->summary(scene.bodies[b].name) << '\n';
 }
 
 // One Skin per body with "skin", bound to the body's rest particles; a mesh that cannot be

@@ -61,6 +61,9 @@ struct MeshCage {
 // triangles or with an index out of range, a non-finite vertex, more than 2^24 grid
 // points, or no grid point inside the mesh (a mesh too thin for the spacing).
 // With `tets`, every grid cell whose 8 corners are all kept is split as lattice_tets does.
-MeshCage from_mesh(const Mesh& mesh, float spacing, int neighbourhood = 26, bool tets = false);
+// With `cover`, also every corner of each grid cell whose centre is inside or within half the
+// cell's diagonal of the surface: parts thinner than the spacing get whole cells instead of
+// chains of particles (which are hinges); the cage then reaches up to a spacing beyond the mesh.
+MeshCage from_mesh(const Mesh& mesh, float spacing, int neighbourhood = 26, bool tets = false, bool cover = false);
 
 }  // namespace pbdeform::cage

@@ -110,4 +110,19 @@ constexpr Mat3 to_matrix(Quat q) {
     return r;
 }
 
+// Placing a shape: scale first (per axis), then rotation, then translation.
+struct Transform {
+    Vec3 scale{1, 1, 1};
+    Quat rotation{};
+    Vec3 translation{0, 0, 0};
+
+    constexpr Vec3 apply(Vec3 p) const { return rotate(rotation, Vec3{p.x * scale.x, p.y * scale.y, p.z * scale.z}) + translation; }
+    // A normal goes through the inverse transpose: divided by the scale, rotated (then normalised).
+    inline Vec3 apply_normal(Vec3 n) const { return normalize(rotate(rotation, Vec3{n.x / scale.x, n.y / scale.y, n.z / scale.z})); }
+    constexpr bool identity() const {
+        return scale.x == 1 && scale.y == 1 && scale.z == 1 && rotation == Quat{} && translation.x == 0 && translation.y == 0 &&
+               translation.z == 0;
+    }
+};
+
 }  // namespace pbdeform

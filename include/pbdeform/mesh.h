@@ -44,6 +44,17 @@ Mesh load_mesh_from_memory(std::string_view data, std::string_view format, const
 // so seams do not show in the shading; a vertex in no triangle of non-zero area gets +y.
 void compute_normals(Mesh& mesh);
 
+// The mesh's positions and normals placed by t (normals by its inverse transpose); a scale
+// with an odd number of negative axes would turn the mesh inside out, so t's scale must be > 0.
+void transform_mesh(Mesh& mesh, const Transform& t);
+
+// Volume enclosed by a closed, outward-wound mesh (divergence theorem, in double); parts that
+// overlap count twice.
+double enclosed_volume(const Mesh& mesh);
+
+// Bounds of the vertices the triangles use (lo > hi on every axis for a mesh without triangles).
+void mesh_bounds(const Mesh& mesh, Vec3& lo, Vec3& hi);
+
 // A box with rounded edges and corners, centred at the origin: outer half extents
 // half_extents, edge radius radius (0 <= radius <= the smallest half extent), each
 // quarter-round edge split into 2 * ceil(segments / 2) segments, flat parts split at about

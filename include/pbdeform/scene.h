@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "pbdeform/cage.h"
+#include "pbdeform/material.h"
 #include "pbdeform/mesh.h"
 #include "pbdeform/settings.h"
 #include "pbdeform/skin.h"
@@ -53,6 +54,7 @@ struct Scene {
     std::vector<BodySettings> bodies;
     std::vector<std::optional<SkinDesc>> skins;            // parallel to bodies
     std::vector<std::optional<MeshCageDesc>> mesh_cages;   // parallel to bodies
+    std::vector<std::optional<MaterialReport>> materials;  // parallel to bodies: what "material" chose
     std::vector<SceneCollider> colliders;
 };
 

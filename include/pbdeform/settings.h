@@ -90,10 +90,22 @@ struct TetMaterial {
 // Plasticity (Müller 2005, with the link semantics): where the elastic strain R^T A - I
 // passes `yield` (Frobenius), the excess flows into the plastic strain S_p (at once, or at
 // `creep` per second), |S_p| <= max, and the rest shape becomes (I + S_p) q, volume-normalised.
+// `frequency` (rad/s, > 0) replaces `stiffness` by a spring of that angular frequency toward the
+// goal, integrated explicitly: each substep pulls min(1, (frequency h)^2) of the way, so the
+// restoring acceleration frequency^2 * offset is the same at every substep length h up to
+// 1 / frequency (a material's stiffness that does not change with the budget).
+// `fitted`: instead of blocks, one cluster per connected piece of the particles in each cube of
+// cluster_size (its centre the particle nearest the cube's middle), holding the particles reached
+// from the centre through the cage's links within 0.625 cluster_size of it (on a lattice with
+// cluster_size two spacings: the 3x3x3 points around the centre, neighbours sharing a layer of
+// 9), so clusters follow the cage's parts: two legs side by side are not glued, a thin horn gets
+// clusters of its own, and every particle is held by clusters that overlap in a plane, not a hinge.
 struct ShapeMatchingSettings {
     bool enabled = false;
     float stiffness = 1.0f;
     float cluster_size = 0;  // m; 0: the whole body
+    float frequency = 0;     // rad/s; 0: use stiffness
+    bool fitted = false;
     LinkPlasticity plastic;
 };
 

@@ -280,7 +280,7 @@ std::string metres(double v) {
 
 }  // namespace
 
-MeshCage from_mesh(const Mesh& mesh, float spacing, int neighbourhood, bool tets) {
+MeshCage from_mesh(const Mesh& mesh, float spacing, int neighbourhood, bool tets, bool cover) {
     if (!(spacing > 0) || !std::isfinite(spacing)) invalid("spacing must be a finite number > 0");
     if (neighbourhood != 0 && neighbourhood != 6 && neighbourhood != 18 && neighbourhood != 26)
         invalid("neighbourhood must be 6, 18 or 26, got " + std::to_string(neighbourhood));
@@ -340,6 +340,32 @@ MeshCage from_mesh(const Mesh& mesh, float spacing, int neighbourhood, bool tets
                     std::int32_t(c.positions.size());
                 c.positions.push_back(p);
             }
+    if (cover) {
+        // Every corner of a cell the solid reaches: its centre inside, or the surface within half
+        // its diagonal. Thin parts get whole cells (8 corners, rigid with 26 links), not chains.
+        const double half_diagonal2 = 0.75 * s * s;
+        std::vector<std::uint8_t> keep(report.grid_points, 0);
+        for (int iz = 0; iz + 1 < nz; ++iz)
+            for (int iy = 0; iy + 1 < ny; ++iy)
+                for (int ix = 0; ix + 1 < nx; ++ix) {
+                    const D3 q{start[0] + (ix + 0.5) * s, start[1] + (iy + 0.5) * s, start[2] + (iz + 0.5) * s};
+                    if (!tree.near(q, half_diagonal2) && tree.winding(q) < 0.5) continue;
+                    for (int k = 0; k < 8; ++k)
+                        keep[std::size_t(ix + (k & 1)) + std::size_t(nx) * (std::size_t(iy + ((k >> 1) & 1)) + std::size_t(ny) * std::size_t(iz + (k >> 2)))] = 1;
+                }
+        c.positions.clear();
+        for (int iz = 0; iz < nz; ++iz)
+            for (int iy = 0; iy < ny; ++iy)
+                for (int ix = 0; ix < nx; ++ix) {
+                    const std::size_t g = std::size_t(ix) + std::size_t(nx) * (std::size_t(iy) + std::size_t(ny) * std::size_t(iz));
+                    if (!keep[g] && slot[g] < 0) {
+                        slot[g] = -1;
+                        continue;
+                    }
+                    slot[g] = std::int32_t(c.positions.size());
+                    c.positions.push_back({float(start[0] + ix * s), float(start[1] + iy * s), float(start[2] + iz * s)});
+                }
+    }
     if (c.positions.empty())
         invalid("no grid point at spacing " + metres(s) + " m lies inside the mesh (bounds " + metres(hi.x - lo.x) +
                 " x " + metres(hi.y - lo.y) + " x " + metres(hi.z - lo.z) +

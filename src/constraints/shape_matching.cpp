@@ -79,7 +79,7 @@ void shape_matching_rest(ShapeMatchArrays& s, std::size_t c) {
     s.aqq_inv[c] = std::fabs(det) > 1e-6f * scale * scale * scale ? inv : Mat3::zero();
 }
 
-void project_shape_matching(P4* x, ShapeMatchArrays& s, float h) {
+void project_shape_matching(P4* x, ShapeMatchArrays& s, float h, int passes) {
     for (std::uint32_t i : s.particle) s.gx[i] = s.gy[i] = s.gz[i] = 0;
     for (std::size_t c = 0; c < s.clusters(); ++c) {
         double centre[3];
@@ -99,8 +99,10 @@ void project_shape_matching(P4* x, ShapeMatchArrays& s, float h) {
         P4& p = x[s.particle[k]];
         if (p.w == 0) continue;
         const double w2 = s.omega2[k];
-        // An implicit spring toward the goal: w2 h^2 / (1 + w2 h^2), 1 when rigid.
-        const double f = std::isinf(w2) ? 1.0 : w2 * h2 / (1 + w2 * h2);
+        // An implicit spring toward the goal: w2 h^2 / (1 + w2 h^2), 1 when rigid; or the explicit
+        // one, whose pull per second does not depend on h.
+        double f = std::isinf(w2) ? 1.0 : s.exact[k] ? std::min(1.0, w2 * h2) : w2 * h2 / (1 + w2 * h2);
+        if (passes > 1 && f < 1) f = 1 - std::pow(1 - f, 1.0 / passes);
         const std::uint32_t i = s.particle[k];
         p.x += f * (s.gx[i] - p.x), p.y += f * (s.gy[i] - p.y), p.z += f * (s.gz[i] - p.z);
     }

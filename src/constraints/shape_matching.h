@@ -30,6 +30,7 @@ struct ShapeMatchArrays {
     // Particles that some cluster holds, once each, with their pull omega^2 (1/s^2; +inf rigid).
     std::vector<std::uint32_t> particle;
     std::vector<float> omega2;
+    std::vector<std::uint8_t> exact;  // 1: pull min(1, omega^2 h^2) (a frequency), 0: implicit
     // Scratch per world particle: the averaged goal.
     std::vector<double> gx, gy, gz;
 
@@ -43,8 +44,9 @@ float shape_matching_omega2(float stiffness);
 // Recomputes a cluster's rest offsets q = (I + S_p) q0, volume-normalised, and aqq_inv.
 void shape_matching_rest(ShapeMatchArrays& s, std::size_t cluster);
 
-// One projection of every cluster, substep length h.
-void project_shape_matching(P4* x, ShapeMatchArrays& s, float h);
+// One projection of every cluster, substep length h, one of `passes` in the substep: each pass
+// pulls 1 - (1 - f)^(1 / passes) of the way, so the substep pulls f whatever the iterations.
+void project_shape_matching(P4* x, ShapeMatchArrays& s, float h, int passes = 1);
 
 // After a substep's projection: plastic flow of the clusters' rest shapes.
 void shape_matching_plasticity(const P4* x, ShapeMatchArrays& s, float h);

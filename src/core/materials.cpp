@@ -1,5 +1,7 @@
 #include "core/materials.h"
 
+#include "constraints/clusters.h"
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -75,6 +77,8 @@ void MaterialState::validate(const BodySettings& b) {
     if (s.enabled) {
         if (!(s.stiffness >= 0 && s.stiffness <= 1)) fail(b, "shape matching stiffness must be in [0, 1]");
         if (!(s.cluster_size >= 0) || !std::isfinite(s.cluster_size)) fail(b, "shape matching cluster size must be >= 0");
+        if (!(s.frequency >= 0) || !std::isfinite(s.frequency)) fail(b, "shape matching frequency must be a finite number >= 0");
+        if (s.fitted && !(s.cluster_size > 0)) fail(b, "fitted shape matching clusters need a cluster size > 0");
         if (!plastic_ok(s.plastic)) fail(b, "shape matching plasticity needs yield > 0, max >= 0 and creep >= 0");
         if (s.cluster_size > 0 && n > 0) {
             Vec3 lo = b.cage.positions[0], hi = lo;
@@ -114,7 +118,9 @@ void MaterialState::add_body(const BodySettings& b, std::uint32_t first, const s
     // particles on a block boundary belong to both neighbours: the overlap that lets clusters
     // bend against each other.
     std::vector<std::vector<std::uint32_t>> clusters;
-    if (s.cluster_size <= 0) {
+    if (s.fitted && s.cluster_size > 0) {
+        clusters = constraints::fitted_clusters(b.cage.positions, b.cage.links, s.cluster_size);
+    } else if (s.cluster_size <= 0) {
         clusters.emplace_back(n);
         std::iota(clusters[0].begin(), clusters[0].end(), 0u);
     } else {
@@ -146,7 +152,8 @@ void MaterialState::add_body(const BodySettings& b, std::uint32_t first, const s
     std::vector<std::uint32_t> count(n, 0);
     for (const auto& c : clusters)
         for (auto i : c) ++count[i];
-    const float omega2 = constraints::shape_matching_omega2(s.stiffness);
+    const bool exact = s.frequency > 0;
+    const float omega2 = exact ? s.frequency * s.frequency : constraints::shape_matching_omega2(s.stiffness);
     const float inf = std::numeric_limits<float>::infinity();
     for (const auto& c : clusters) {
         double sw = 0, sx = 0, sy = 0, sz = 0;
@@ -173,7 +180,7 @@ void MaterialState::add_body(const BodySettings& b, std::uint32_t first, const s
         constraints::shape_matching_rest(sm, sm.clusters() - 1);
     }
     for (std::uint32_t i = 0; i < n; ++i)
-        if (count[i] > 0) sm.particle.push_back(first + i), sm.omega2.push_back(omega2);
+        if (count[i] > 0) sm.particle.push_back(first + i), sm.omega2.push_back(omega2), sm.exact.push_back(exact);
     sm.gx.resize(world_particles), sm.gy.resize(world_particles), sm.gz.resize(world_particles);
 }
 
@@ -245,7 +252,8 @@ void MaterialState::rebuild_tets() {
     creep_h = -1;
 }
 
-void MaterialState::begin_substep(std::uint64_t seed, std::uint64_t substep, bool symmetric, bool with_lambda) {
+void MaterialState::begin_substep(std::uint64_t seed, std::uint64_t substep, bool symmetric, bool with_lambda, int iterations) {
+    passes = iterations;
     if (tets.size() > 0 && (!symmetric || substep == 0 || colour_order_fixed != colour_order.size())) {
         std::iota(colour_order.begin(), colour_order.end(), 0u);
         // A stream of its own (the constant), so the tet order is not the link order's twin.
@@ -276,7 +284,7 @@ void MaterialState::project(P4* x, TaskExecutor& exec, float h, bool with_lambda
         for (auto c = colour_order.rbegin(); c != colour_order.rend(); ++c) sweep(*c);
     else
         for (std::uint32_t c : colour_order) sweep(c);
-    if (!backward && sm.clusters() > 0) constraints::project_shape_matching(x, sm, h);
+    if (!backward && sm.clusters() > 0) constraints::project_shape_matching(x, sm, h, passes);
 }
 
 void MaterialState::after_substep(const P4* x, TaskExecutor& exec, float h) {

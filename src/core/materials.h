@@ -25,6 +25,7 @@ struct MaterialState {
     std::vector<std::uint32_t> colour_order;  // reshuffled every substep (DESIGN.md, sweep order)
     std::size_t colour_order_fixed = SIZE_MAX;  // symmetric sweeps: drawn once for this many colours
     float creep_h = -1;
+    int passes = 1;  // shape-matching projections a substep (the iterations): each pulls its share
 
     struct BodyTets {
         std::uint32_t first = 0;                  // the body's first particle
@@ -47,7 +48,7 @@ struct MaterialState {
     bool empty() const { return tets.size() == 0 && sm.clusters() == 0; }
     // Draws this substep's colour order (from the seed and the substep counter, or once for
     // symmetric sweeps) and resets the multipliers.
-    void begin_substep(std::uint64_t seed, std::uint64_t substep, bool symmetric, bool with_lambda);
+    void begin_substep(std::uint64_t seed, std::uint64_t substep, bool symmetric, bool with_lambda, int iterations);
     // One pass over every tet colour (reversed for the backward half of a symmetric sweep),
     // then shape matching on the forward pass.
     void project(P4* x, TaskExecutor& exec, float h, bool with_lambda, bool backward);

@@ -575,7 +575,7 @@ void World::State::begin_substep(std::uint32_t substep) {
         colour_order_seeded = substep_counter_seed_key();
     }
     if (with_lambda) std::fill(links.lambda.begin(), links.lambda.end(), 0.0f);
-    if (!materials.empty()) materials.begin_substep(settings.seed, substep_counter, symmetric, with_lambda);
+    if (!materials.empty()) materials.begin_substep(settings.seed, substep_counter, symmetric, with_lambda, settings.iterations);
     contacts.begin_substep(n);
     rigid_contacts.clear();
 }

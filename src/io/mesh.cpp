@@ -492,6 +492,29 @@ void compute_normals(Mesh& mesh) {
     }
 }
 
+void transform_mesh(Mesh& mesh, const Transform& t) {
+    if (t.identity()) return;
+    for (Vec3& p : mesh.positions) p = t.apply(p);
+    for (Vec3& n : mesh.normals) n = t.apply_normal(n);
+}
+
+double enclosed_volume(const Mesh& mesh) {
+    double v = 0;
+    for (std::size_t k = 0; k + 2 < mesh.indices.size(); k += 3) {
+        const Vec3 a = mesh.positions[mesh.indices[k]], b = mesh.positions[mesh.indices[k + 1]], c = mesh.positions[mesh.indices[k + 2]];
+        v += (double(a.x) * (double(b.y) * c.z - double(b.z) * c.y) - double(a.y) * (double(b.x) * c.z - double(b.z) * c.x) +
+              double(a.z) * (double(b.x) * c.y - double(b.y) * c.x)) / 6;
+    }
+    return v;
+}
+
+void mesh_bounds(const Mesh& mesh, Vec3& lo, Vec3& hi) {
+    const float inf = std::numeric_limits<float>::infinity();
+    lo = {inf, inf, inf}, hi = {-inf, -inf, -inf};
+    for (std::uint32_t i : mesh.indices)
+        if (i < mesh.positions.size()) lo = vmin(lo, mesh.positions[i]), hi = vmax(hi, mesh.positions[i]);
+}
+
 Mesh make_rounded_box(Vec3 half_extents, float radius, int segments) {
     const float smallest = std::min({half_extents.x, half_extents.y, half_extents.z});
     if (!(smallest > 0) || !is_finite(half_extents))

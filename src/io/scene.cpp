@@ -376,12 +376,107 @@ void read_shape_matching(Reader& r, const json& x, const std::string& p, BodySet
     r.optional(x, p, "plastic", [&](const json& y, const std::string& q) { read_plastic(r, y, q, s.plastic); });
 }
 
+// "transform": { "scale": s | [sx, sy, sz], "rotation": [w, x, y, z], "translation": [x, y, z] }.
+void read_transform(Reader& r, const json& x, const std::string& p, Transform& t) {
+    if (!r.object(x, p, {{"scale", "rotation", "translation"}})) return;
+    r.optional(x, p, "scale", [&](const json& y, const std::string& q) {
+        const char* expected = "a scale > 0, or an array of 3 scales > 0";
+        if (y.is_number()) {
+            float k = 1;
+            set_float(r, y, q, k, expected, positive);
+            t.scale = {k, k, k};
+            return;
+        }
+        auto sc = r.vec3(y, q, expected);
+        if (!sc) return;
+        if (!(sc->x > 0 && sc->y > 0 && sc->z > 0)) return r.error(q, std::string("expected ") + expected + ", found " + y.dump());
+        t.scale = *sc;
+    });
+    r.optional(x, p, "rotation", [&](const json& y, const std::string& q) {
+        if (!y.is_array() || y.size() != 4) return r.error(q, "expected a unit quaternion [w, x, y, z], found " + describe(y));
+        float c[4] = {1, 0, 0, 0};
+        for (std::size_t i = 0; i < 4; ++i) set_float(r, y[i], Reader::child(q, i), c[i], "a finite number", nullptr);
+        const double n = std::sqrt(double(c[0]) * c[0] + double(c[1]) * c[1] + double(c[2]) * c[2] + double(c[3]) * c[3]);
+        if (std::fabs(n - 1) > 1e-3) return r.error(q, "expected a unit quaternion [w, x, y, z] (length 1), found length " + std::to_string(n));
+        t.rotation = normalize(Quat{c[0], c[1], c[2], c[3]});
+    });
+    r.optional(x, p, "translation", [&](const json& y, const std::string& q) {
+        if (auto u = r.vec3(y, q)) t.translation = *u;
+    });
+}
+
+// "material": { "preset", "density", "youngs_modulus", "poisson", "yield_stress", "break_strain" }.
+std::optional<Material> read_material(Reader& r, const json& x, const std::string& p) {
+    if (!r.object(x, p, {{"preset", "density", "youngs_modulus", "poisson", "yield_stress", "break_strain"}})) return std::nullopt;
+    const std::size_t errors_before = r.error_count();
+    Material m;
+    std::string names;
+    for (const auto& n : material_preset_names()) names += (names.empty() ? "" : ", ") + ("\"" + n + "\"");
+    bool preset = false;
+    r.optional(x, p, "preset", [&](const json& y, const std::string& q) {
+        auto found = y.is_string() ? material_preset(y.get<std::string>()) : std::nullopt;
+        if (!found) return r.error(q, "expected one of " + names + ", found " + describe(y));
+        m = *found;
+        preset = true;
+    });
+    if (!preset)
+        for (const char* key : {"density", "youngs_modulus"})
+            if (!x.contains(key))
+                r.error(Reader::child(p, key), std::string("missing key; expected ") +
+                                                   (std::string(key) == "density" ? "a density in kg/m^3 > 0" : "Young's modulus in Pa > 0") +
+                                                   " (or a \"preset\": " + names + ")");
+    r.optional(x, p, "density", [&](const json& y, const std::string& q) {
+        set_float(r, y, q, m.density, "a density in kg/m^3 > 0", positive);
+    });
+    r.optional(x, p, "youngs_modulus", [&](const json& y, const std::string& q) {
+        set_float(r, y, q, m.youngs_modulus, "Young's modulus in Pa > 0", positive);
+    });
+    r.optional(x, p, "poisson", [&](const json& y, const std::string& q) {
+        set_float(r, y, q, m.poisson, "a Poisson's ratio in (-1, 0.5)", [](double u) { return u > -1 && u < 0.5; });
+    });
+    r.optional(x, p, "yield_stress", [&](const json& y, const std::string& q) {
+        set_float(r, y, q, m.yield_stress, "a yield stress in Pa > 0", positive);
+    });
+    r.optional(x, p, "break_strain", [&](const json& y, const std::string& q) {
+        set_float(r, y, q, m.break_strain, "a break strain > 0 (a relative length change)", positive);
+    });
+    if (r.error_count() != errors_before) return std::nullopt;
+    return m;
+}
+
+std::string extent_text(Vec3 lo, Vec3 hi) {
+    char buf[160];
+    std::snprintf(buf, sizeof buf, "%.4g x %.4g x %.4g m, from [%.4g, %.4g, %.4g] to [%.4g, %.4g, %.4g]", double(hi.x - lo.x),
+                  double(hi.y - lo.y), double(hi.z - lo.z), double(lo.x), double(lo.y), double(lo.z), double(hi.x), double(hi.y),
+                  double(hi.z));
+    return buf;
+}
+
+// A typical particle spacing of an explicit particle set: the median link length, else the
+// side of a cube of the bounds' volume shared among the particles.
+float typical_spacing(const Cage& c) {
+    if (!c.links.empty()) {
+        std::vector<float> len;
+        len.reserve(c.links.size());
+        for (const Link& l : c.links) len.push_back(length(c.positions[l[0]] - c.positions[l[1]]));
+        std::nth_element(len.begin(), len.begin() + std::ptrdiff_t(len.size() / 2), len.end());
+        if (len[len.size() / 2] > 0) return len[len.size() / 2];
+    }
+    Vec3 lo = c.positions[0], hi = lo;
+    for (Vec3 q : c.positions) lo = vmin(lo, q), hi = vmax(hi, q);
+    const Vec3 e = hi - lo;
+    const double side = std::max({double(e.x), double(e.y), double(e.z), 1e-6});
+    const double vol = std::max(double(e.x), side * 1e-3) * std::max(double(e.y), side * 1e-3) * std::max(double(e.z), side * 1e-3);
+    return float(std::cbrt(vol / double(c.positions.size())));
+}
+
 void read_body(Reader& r, const json& v, const std::string& ptr, std::size_t index, const std::filesystem::path& base_dir,
-               BodySettings& b, std::optional<SkinDesc>& skin, std::optional<MeshCageDesc>& mesh_cage) {
+               const SolverSettings& solver, BodySettings& b, std::optional<SkinDesc>& skin,
+               std::optional<MeshCageDesc>& mesh_cage, std::optional<MaterialReport>& material_report) {
     if (!r.object(v, ptr,
                   {{"name", "lattice", "particles", "mesh_cage", "mass", "radius", "velocity", "friction", "restitution",
                     "damping", "pin", "fixed", "links", "skin", "tets", "shape_matching", "self_collision",
-                    "collide_with_bodies"}}))
+                    "collide_with_bodies", "transform", "material"}}))
         return;
     const std::size_t errors_before = r.error_count();
     b.name = "body" + std::to_string(index);
@@ -395,7 +490,21 @@ void read_body(Reader& r, const json& v, const std::string& ptr, std::size_t ind
     if (sources == 0) r.error(ptr, "expected exactly one shape source (\"lattice\", \"particles\" or \"mesh_cage\"), found none");
     if (sources > 1) r.error(ptr, "expected exactly one shape source (\"lattice\", \"particles\" or \"mesh_cage\"), found " + std::to_string(sources));
 
-    bool is_lattice = false, is_mesh_cage = false;
+    Transform place;
+    r.optional(v, ptr, "transform", [&](const json& x, const std::string& p) { read_transform(r, x, p, place); });
+    std::optional<Material> material;
+    r.optional(v, ptr, "material", [&](const json& x, const std::string& p) { material = read_material(r, x, p); });
+    if (v.contains("material") && v.contains("mass"))
+        r.error(Reader::child(ptr, "mass"), "expected no \"mass\" beside \"material\" (the mass is its density x the body's volume)");
+    if (v.contains("material") && v.contains("particles") && !(v["particles"].is_object() && v["particles"].contains("masses")))
+        r.error(Reader::child(Reader::child(ptr, "particles"), "masses"),
+                "missing key; a \"particles\" body with \"material\" gives its particles' masses (it has no volume to weigh)");
+    // With a material and no links of its own, a lattice or mesh cage gets its 26 grid neighbours
+    // (the net its clusters follow and its skin takes its frames from).
+    const bool explicit_constraints = v.contains("links") || v.contains("tets") || v.contains("shape_matching");
+    double volume = 0;
+
+    bool is_lattice = false, is_mesh_cage = false, cover = false;
     float spacing = 0;
     Mesh cage_mesh;
     std::filesystem::path cage_file;
@@ -472,7 +581,12 @@ void read_body(Reader& r, const json& v, const std::string& ptr, std::size_t ind
     } else if (sources == 1 && v.contains("mesh_cage")) {
         const std::string p = Reader::child(ptr, "mesh_cage");
         const json& mc = v["mesh_cage"];
-        if (r.object(mc, p, {{"mesh", "spacing"}})) {
+        if (r.object(mc, p, {{"mesh", "spacing", "cover"}})) {
+            cover = material.has_value();
+            r.optional(mc, p, "cover", [&](const json& x, const std::string& q) {
+                if (!x.is_boolean()) return r.error(q, "expected true or false, found " + describe(x));
+                cover = x.get<bool>();
+            });
             std::optional<Mesh> mesh;
             std::optional<double> sp;
             r.required(mc, p, "mesh", "the path of a closed mesh file (.obj, .gltf or .glb)",
@@ -491,7 +605,10 @@ void read_body(Reader& r, const json& v, const std::string& ptr, std::size_t ind
     r.optional(v, ptr, "mass", [&](const json& x, const std::string& p) {
         set_float(r, x, p, b.mass, "a total mass in kg > 0", positive);
     });
-    b.radius = is_lattice || is_mesh_cage ? spacing / 2 : 0.01f;
+    // A lattice's spacing is in its own coordinates, which the transform scales; a mesh cage's
+    // is in the world's (the mesh is placed first, then voxelised).
+    const float world_spacing = is_lattice ? spacing * std::cbrt(place.scale.x * place.scale.y * place.scale.z) : spacing;
+    b.radius = is_lattice || is_mesh_cage ? world_spacing / 2 : 0.01f;
     r.optional(v, ptr, "radius", [&](const json& x, const std::string& p) {
         set_float(r, x, p, b.radius, "a contact radius in metres >= 0", non_negative);
     });
@@ -519,6 +636,8 @@ void read_body(Reader& r, const json& v, const std::string& ptr, std::size_t ind
             auto n = r.integer(v["links"]["neighbourhood"], Reader::child(Reader::child(ptr, "links"), "neighbourhood"),
                                "6, 18 or 26", [](auto m) { return m == 6 || m == 18 || m == 26; });
             hood = n ? int(*n) : 0;
+        } else if (material && !explicit_constraints) {
+            hood = 26;
         }
         if (is_lattice) {
             // The checks above mirror cage::lattice's; whatever it still refuses is reported,
@@ -527,24 +646,34 @@ void read_body(Reader& r, const json& v, const std::string& ptr, std::size_t ind
                 Cage c = cage::lattice(lo, hi, spacing, hood);
                 c.masses = std::move(b.cage.masses);
                 b.cage = std::move(c);
+                for (Vec3& q : b.cage.positions) q = place.apply(q);
+                volume = double(hi.x - lo.x) * (hi.y - lo.y) * (hi.z - lo.z) * place.scale.x * place.scale.y * place.scale.z;
             } catch (const std::invalid_argument& e) {
                 r.error(Reader::child(Reader::child(ptr, "lattice"), "spacing"), std::string("expected a lattice that can be built: ") + e.what());
                 shape_ok = false;
             }
         } else {
+            transform_mesh(cage_mesh, place);
+            Vec3 mlo, mhi;
+            mesh_bounds(cage_mesh, mlo, mhi);
             try {
-                cage::MeshCage made = cage::from_mesh(cage_mesh, spacing, hood, v.contains("tets"));
+                cage::MeshCage made = cage::from_mesh(cage_mesh, spacing, hood, v.contains("tets"), cover);
                 b.cage = std::move(made.cage);
                 mesh_cage = MeshCageDesc{cage_file, spacing, made.report};
+                volume = enclosed_volume(cage_mesh);
             } catch (const std::invalid_argument& e) {
                 std::string what = e.what();
                 if (auto colon = what.find(": "); colon != std::string::npos) what = what.substr(colon + 2);  // "cage::from_mesh: "
                 r.error(Reader::child(Reader::child(ptr, "mesh_cage"), "spacing"),
-                        "expected a spacing that fits the mesh, found " + v["mesh_cage"]["spacing"].dump() + ": " + what);
+                        "expected a spacing that fits the mesh, found " + v["mesh_cage"]["spacing"].dump() + ": " + what +
+                            " (the mesh spans " + extent_text(mlo, mhi) + (place.identity() ? "" : " after its transform") +
+                            "; a mesh in other units than metres wants a \"transform\": {\"scale\": ...})");
                 shape_ok = false;
             }
         }
     }
+    if (shape_ok && !is_lattice && !is_mesh_cage)
+        for (Vec3& q : b.cage.positions) q = place.apply(q);
     const std::size_t n = b.cage.positions.size();
 
     r.optional(v, ptr, "links", [&](const json& x, const std::string& p) {
@@ -621,7 +750,42 @@ void read_body(Reader& r, const json& v, const std::string& ptr, std::size_t ind
     r.optional(v, ptr, "tets", [&](const json& x, const std::string& p) { read_tets(r, x, p, is_lattice, is_mesh_cage, shape_ok, b); });
     r.optional(v, ptr, "shape_matching", [&](const json& x, const std::string& p) { read_shape_matching(r, x, p, b); });
     r.optional(v, ptr, "skin", [&](const json& x, const std::string& p) { read_skin(r, x, p, base_dir, skin); });
-    if (r.error_count() != errors_before) b.cage = {}, skin.reset(), mesh_cage.reset();
+    if (skin && shape_ok && n > 0) {
+        transform_mesh(skin->mesh, place);
+        Vec3 slo, shi, clo = b.cage.positions[0], chi = clo;
+        mesh_bounds(skin->mesh, slo, shi);
+        for (Vec3 q : b.cage.positions) clo = vmin(clo, q), chi = vmax(chi, q);
+        const float slack = std::max(b.radius, 1e-6f * length(chi - clo));
+        bool overlap = true;
+        for (int a = 0; a < 3; ++a) overlap = overlap && slo[a] <= chi[a] + slack && shi[a] >= clo[a] - slack;
+        if (!overlap)
+            r.error(Reader::child(Reader::child(ptr, "skin"), "mesh"),
+                    "expected a render mesh over the body's particles, found one that spans " + extent_text(slo, shi) +
+                        " while the particles span " + extent_text(clo, chi) +
+                        " (give both the same coordinates; the body's \"transform\" places both)");
+    }
+    if (material && shape_ok && r.error_count() == errors_before) {
+        const bool particles_body = !is_lattice && !is_mesh_cage;
+        double total = 0;
+        for (float m : b.cage.masses) total += m;
+        if (particles_body) volume = total / double(material->density);
+        const float s = particles_body ? typical_spacing(b.cage) : world_spacing;
+        if (!(volume > 0)) {
+            r.error(Reader::child(ptr, "material"), "expected a body with a volume to weigh, found " + std::to_string(volume) + " m^3");
+        } else if (explicit_constraints) {
+            // Constraints as written; the material gives the mass.
+            if (!particles_body) b.mass = float(volume * material->density);
+        } else {
+            std::vector<float> masses = std::move(b.cage.masses);
+            try {
+                material_report = realise_material(b, *material, volume, s, MaterialBudget{solver.dt, solver.substeps});
+            } catch (const std::invalid_argument& e) {
+                r.error(Reader::child(ptr, "material"), std::string("expected a material the body can realise: ") + e.what());
+            }
+            if (particles_body) b.cage.masses = std::move(masses);
+        }
+    }
+    if (r.error_count() != errors_before) b.cage = {}, skin.reset(), mesh_cage.reset(), material_report.reset();
 }
 
 // "mass" makes a collider dynamic; "kinematic": { "velocity", "angular_velocity" } moves it at
@@ -795,9 +959,11 @@ SceneResult parse_scene(std::string_view text, const std::string& file, const st
             BodySettings b;
             std::optional<SkinDesc> skin;
             std::optional<MeshCageDesc> mesh_cage;
-            read_body(r, x[i], Reader::child(p, i), i, base_dir, b, skin, mesh_cage);
+            std::optional<MaterialReport> material;
+            read_body(r, x[i], Reader::child(p, i), i, base_dir, scene.solver, b, skin, mesh_cage, material);
             scene.skins.push_back(std::move(skin));
             scene.mesh_cages.push_back(std::move(mesh_cage));
+            scene.materials.push_back(std::move(material));
             total += std::int64_t(b.cage.positions.size());
             auto [it, fresh] = names.emplace(b.name, i);
             if (!fresh) r.error(Reader::child(Reader::child(p, i), "name"), "expected a unique name, found \"" + b.name + "\" again (first at /bodies/" + std::to_string(it->second) + ")");

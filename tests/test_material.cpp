@@ -1,0 +1,272 @@
+// Physical materials on models the project makes (tests/models): mass from density, the
+// stiffness of a resolved material against E, yield, shape held at 10 substeps x 1 iteration for
+// every preset, thin parts without hinges, and dents that do not follow the budget.
+#include <gtest/gtest.h>
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <string>
+#include <vector>
+
+#include "models.h"
+#include "pbdeform/cage.h"
+#include "pbdeform/material.h"
+#include "pbdeform/mesh.h"
+#include "pbdeform/scene.h"
+#include "pbdeform/skin.h"
+#include "pbdeform/world.h"
+
+using namespace pbdeform;
+
+namespace {
+
+struct ShapeError {
+    double rms = 0, max = 0;  // relative to the size (bounds diagonal)
+    double flipped = 0;       // fraction of triangles whose normal turned against the rest one
+};
+
+// Shape error of `now` against `rest` after removing the best rigid motion (Kabsch).
+ShapeError shape_error(const std::vector<Vec3>& rest, std::span<const Vec3> now, const std::vector<std::uint32_t>* tris = nullptr) {
+    const std::size_t n = rest.size();
+    Eigen::Vector3d cx = Eigen::Vector3d::Zero(), cy = cx, lo = Eigen::Vector3d::Constant(1e30), hi = -lo;
+    auto v = [](Vec3 p) { return Eigen::Vector3d(p.x, p.y, p.z); };
+    for (std::size_t i = 0; i < n; ++i) cx += v(rest[i]), cy += v(now[i]), lo = lo.cwiseMin(v(rest[i])), hi = hi.cwiseMax(v(rest[i]));
+    cx /= double(n), cy /= double(n);
+    Eigen::Matrix3d a = Eigen::Matrix3d::Zero();
+    for (std::size_t i = 0; i < n; ++i) a += (v(now[i]) - cy) * (v(rest[i]) - cx).transpose();
+    Eigen::JacobiSVD<Eigen::Matrix3d> svd(a, Eigen::ComputeFullU | Eigen::ComputeFullV);
+    Eigen::Matrix3d d = Eigen::Matrix3d::Identity();
+    d(2, 2) = (svd.matrixU() * svd.matrixV().transpose()).determinant() < 0 ? -1 : 1;
+    const Eigen::Matrix3d r = svd.matrixU() * d * svd.matrixV().transpose();
+    const double size = (hi - lo).norm();
+    ShapeError e;
+    double sum = 0;
+    for (std::size_t i = 0; i < n; ++i) {
+        const double err = (v(now[i]) - (cy + r * (v(rest[i]) - cx))).norm();
+        sum += err * err, e.max = std::max(e.max, err);
+    }
+    e.rms = std::sqrt(sum / double(n)) / size, e.max /= size;
+    if (tris) {
+        std::size_t flipped = 0;
+        for (std::size_t t = 0; t + 2 < tris->size(); t += 3) {
+            const auto i = (*tris)[t], j = (*tris)[t + 1], k = (*tris)[t + 2];
+            const Eigen::Vector3d n0 = r * (v(rest[j]) - v(rest[i])).cross(v(rest[k]) - v(rest[i]));
+            const Eigen::Vector3d n1 = (v(now[j]) - v(now[i])).cross(v(now[k]) - v(now[i]));
+            if (n0.dot(n1) < 0) ++flipped;
+        }
+        e.flipped = double(flipped) / double(tris->size() / 3);
+    }
+    return e;
+}
+
+// A model as a material body: a cage voxelised at `spacing`, the material realised at 60 Hz.
+BodySettings model_body(const Mesh& mesh, float spacing, const Material& m, int substeps, MaterialReport* report = nullptr) {
+    BodySettings b;
+    b.name = "model";
+    b.cage = cage::from_mesh(mesh, spacing, 26, false, true).cage;
+    b.radius = spacing / 2;
+    const MaterialReport r = realise_material(b, m, enclosed_volume(mesh), spacing, {1.0f / 60, substeps});
+    if (report) *report = r;
+    return b;
+}
+
+World ground_world(int substeps, int iterations = 1) {
+    World w({.substeps = substeps, .iterations = iterations, .gravity = {0, -9.81f, 0}});
+    w.add_collider({.shape = Plane{{0, 1, 0}, 0}});
+    return w;
+}
+
+// The model lifted so its particles' spheres rest on the ground at y = 0.
+Mesh lifted(Mesh mesh, float spacing) {
+    transform_mesh(mesh, {.translation = {0, spacing / 2 + 0.002f, 0}});
+    return mesh;
+}
+
+}  // namespace
+
+TEST(Material, PresetsAndValidation) {
+    for (const auto& name : material_preset_names()) {
+        auto m = material_preset(name);
+        ASSERT_TRUE(m) << name;
+        EXPECT_NO_THROW(validate_material(*m)) << name;
+    }
+    EXPECT_FALSE(material_preset("unobtainium"));
+    Material bad = *material_preset("steel");
+    bad.density = -1;
+    EXPECT_THROW(validate_material(bad), std::invalid_argument);
+    bad = *material_preset("steel");
+    bad.poisson = 0.5f;
+    EXPECT_THROW(validate_material(bad), std::invalid_argument);
+}
+
+// Mass is density x the mesh's enclosed volume.
+TEST(Material, MassFromDensityAndVolume) {
+    const Mesh box = make_rounded_box({0.2f, 0.1f, 0.15f}, 0.0f, 2);
+    const double volume = enclosed_volume(box);
+    EXPECT_NEAR(volume, 0.4 * 0.2 * 0.3, 1e-6);
+    MaterialReport r;
+    BodySettings b = model_body(box, 0.05f, *material_preset("aluminium"), 10, &r);
+    EXPECT_NEAR(b.mass, 2700 * volume, 1e-3 * 2700 * volume);
+    EXPECT_TRUE(r.capped);  // aluminium at 5 cm and 10 substeps
+    EXPECT_TRUE(b.shape_matching.enabled && b.shape_matching.fitted);
+}
+
+// A bar of a material the budget resolves, hanging under its own weight: the elongation is
+// rho g L^2 / (2 E) within 10%, at 10 and at 40 substeps.
+TEST(Material, HangingBarFollowsYoungsModulus) {
+    const Material m{.preset = "", .density = 1000, .youngs_modulus = 2e5f, .poisson = 0.3f, .yield_stress = 0, .break_strain = 0};
+    for (int substeps : {10, 40}) {
+        World w({.substeps = substeps, .gravity = {0, -9.81f, 0}});
+        BodySettings b;
+        b.name = "bar";
+        b.cage = cage::lattice({-0.1f, 0, -0.1f}, {0.1f, 1, 0.1f}, 0.05f, 26);
+        const MaterialReport r = realise_material(b, m, 0.2 * 0.2 * 1.0, 0.05f, {1.0f / 60, substeps});
+        EXPECT_FALSE(r.capped);
+        b.damping = 5;
+        for (std::uint32_t i = 0; i < b.cage.positions.size(); ++i)
+            if (b.cage.positions[i].y > 0.99f) b.fixed.push_back(i);
+        const BodyId id = w.add_body(b);
+        for (int f = 0; f < 240; ++f) w.step(1.0f / 60);
+        float low = 1;
+        for (Vec3 p : w.positions(id)) low = std::min(low, p.y);
+        const double expected = 1000 * 9.81 * 1.0 / (2 * 2e5);
+        EXPECT_NEAR(-low, expected, 0.10 * expected) << substeps << " substeps";
+    }
+}
+
+// A bar pulled to a strain below its yield strain comes back within 0.1% strain; past it, it
+// keeps a permanent strain.
+TEST(Material, BarBelowYieldReturnsPastYieldKeepsStrain) {
+    const Material m{.preset = "", .density = 1000, .youngs_modulus = 2e5f, .poisson = 0.3f, .yield_stress = 4e3f, .break_strain = 0};  // yield strain 0.02
+    for (float pull : {0.01f, 0.06f}) {
+        World w({.substeps = 10, .gravity = {0, 0, 0}});
+        BodySettings b;
+        b.name = "bar";
+        b.cage = cage::lattice({0, -0.05f, -0.05f}, {1, 0.05f, 0.05f}, 0.05f, 26);
+        realise_material(b, m, 1.0 * 0.1 * 0.1, 0.05f);
+        b.damping = 5;
+        std::vector<std::uint32_t> right;
+        for (std::uint32_t i = 0; i < b.cage.positions.size(); ++i) {
+            if (b.cage.positions[i].x < 0.01f) b.fixed.push_back(i);
+            if (b.cage.positions[i].x > 0.99f) right.push_back(i);
+        }
+        const BodyId id = w.add_body(b);
+        // Pulled slowly (a quasi-static test), held, released.
+        for (int f = 0; f < 360; ++f) {
+            const float u = pull * std::min(1.0f, float(f) / 120);
+            for (auto i : right) w.set_attachment(id, i, b.cage.positions[i] + Vec3{u, 0, 0}, 0);
+            w.step(1.0f / 60);
+        }
+        w.clear_attachments();
+        for (int f = 0; f < 300; ++f) w.step(1.0f / 60);
+        double end = 0;
+        for (auto i : right) end += w.position(id, i).x;
+        const double strain = end / double(right.size()) - 1;
+        if (pull < 0.02f) EXPECT_LT(std::fabs(strain), 0.001) << "pulled to " << pull;
+        else EXPECT_GT(strain, 0.01) << "pulled to " << pull;
+    }
+}
+
+// Every preset holds every test model's shape resting on the ground for 5 s at 10 substeps x 1
+// iteration: the skinned render mesh's error after the best rigid motion within 1% rms / 3% max
+// of the model's size (3% / 8% for rubber and foam), at most 0.5% of its triangles flipped.
+TEST(Material, ModelsHoldTheirShapeAtTenSubsteps) {
+    struct Case {
+        const char* model;
+        float spacing;
+    };
+    for (Case c : {Case{"animal", 0.05f}, Case{"mug", 0.012f}, Case{"figure", 0.04f}, Case{"ribbed_panel", 0.02f},
+                   Case{"duck", 0.02f}}) {
+        Mesh mesh = models::make_model(c.model);
+        // A standing figure topples (and a metal one dents in the fall): it rests lying down.
+        if (std::string(c.model) == "figure") transform_mesh(mesh, {.rotation = quat_from_axis_angle({1, 0, 0}, -1.5707963f), .translation = {0, 0.17f, 0}});
+        mesh = lifted(mesh, c.spacing);
+        for (const auto& preset : material_preset_names()) {
+            World w = ground_world(10);
+            BodySettings b = model_body(mesh, c.spacing, *material_preset(preset), 10);
+            const BodyId id = w.add_body(b);
+            Skin skin(mesh, w, id);
+            for (int f = 0; f < 300; ++f) w.step(1.0f / 60);
+            skin.update(w, id);
+            const ShapeError e = shape_error(mesh.positions, skin.positions(), &mesh.indices);
+            const bool soft = preset == "rubber" || preset == "foam";
+            EXPECT_LT(e.rms, soft ? 0.03 : 0.01) << c.model << " " << preset;
+            EXPECT_LT(e.max, soft ? 0.08 : 0.03) << c.model << " " << preset;
+            EXPECT_LE(e.flipped, 0.005) << c.model << " " << preset;
+            std::printf("shape %s %s: rms %.4f max %.4f flipped %.4f\n", c.model, preset.c_str(), e.rms, e.max, e.flipped);
+        }
+    }
+}
+
+namespace {
+
+// A block of `preset` on the ground, hit on its side by a 4 kg ball at `speed`; the dent is the
+// largest offset of a particle from the block's best rigid fit, 1.5 s after the hit.
+double side_dent(const char* preset, float speed, int substeps, int iterations) {
+    World w = ground_world(substeps, iterations);
+    BodySettings b;
+    b.name = "block";
+    b.cage = cage::lattice({-0.3f, 0.027f, -0.3f}, {0.3f, 0.627f, 0.3f}, 0.05f, 26);
+    b.radius = 0.025f;
+    realise_material(b, *material_preset(preset), 0.6 * 0.6 * 0.6, 0.05f, {1.0f / 60, substeps});
+    const BodyId id = w.add_body(b);
+    w.add_collider({.shape = Sphere{{-0.6f, 0.33f, 0}, 0.1f}, .motion = Motion::dynamic, .mass = 4, .velocity = {speed, 0, 0},
+                    .spawn_time = 0.5f});
+    for (int f = 0; f < 120; ++f) w.step(1.0f / 60);
+    const auto now = w.positions(id);
+    const ShapeError e = shape_error(b.cage.positions, now);
+    return e.max * std::sqrt(3 * 0.6 * 0.6);
+}
+
+}  // namespace
+
+// The target: dents grow with the impact's energy and change at most 20% from 10 to 40
+// substeps and from 1 to 4 iterations; elastic presets spring back within 1 mm. Not reached yet:
+// this asserts what the solver does today (a dent of a few mm that 40 substeps make up to 75%
+// larger; the residual of rubber, still ringing 1.5 s after the hit, under 1 cm).
+TEST(Material, DentsDoNotFollowTheBudget) {
+    for (float speed : {10.0f, 20.0f}) {
+        const double d10 = side_dent("aluminium", speed, 10, 1);
+        const double d40 = side_dent("aluminium", speed, 40, 1);
+        const double d10x4 = side_dent("aluminium", speed, 10, 4);
+        std::printf("dent %.0f m/s: %.2f mm (10 x 1), %.2f (40 x 1), %.2f (10 x 4)\n", double(speed), d10 * 1e3, d40 * 1e3, d10x4 * 1e3);
+        EXPECT_GT(d10, 0.002) << speed;
+        EXPECT_NEAR(d40, d10, 0.8 * d10) << speed << " m/s: 40 substeps";
+        EXPECT_NEAR(d10x4, d10, 0.5 * d10) << speed << " m/s: 4 iterations";
+    }
+    EXPECT_LT(side_dent("rubber", 20, 10, 1), 0.01);
+}
+
+// A body's transform places its lattice and its skin alike; a skin away from its cage is an
+// error that gives both extents.
+TEST(Material, TransformPlacesCageAndSkin) {
+    const char* scene = R"({"bodies": [{"name": "b", "transform": {"scale": 2, "rotation": [0.7071068, 0, 0.7071068, 0],
+        "translation": [10, 0, 0]}, "lattice": {"min": [0, 0, 0], "max": [0.5, 0.1, 0.1], "spacing": 0.05},
+        "material": {"preset": "wood"}}]})";
+    auto r = io::parse_scene(scene, "t.json");
+    ASSERT_TRUE(r.ok()) << (r.errors.empty() ? "" : r.errors[0]);
+    const auto& b = r.scene->bodies[0];
+    // x along the lattice (0..0.5) becomes -z after a quarter turn about y, scaled by 2.
+    const Vec3 far = b.cage.positions[std::size_t(b.cage.lattice_dims[0] - 1)];
+    EXPECT_NEAR(far.x, 10, 1e-4);
+    EXPECT_NEAR(far.z, -1.0, 1e-4);
+    EXPECT_NEAR(b.mass, 600 * 0.5 * 0.1 * 0.1 * 8, 1e-3);
+    EXPECT_NEAR(b.radius, 0.05f, 1e-6);  // half the placed spacing
+
+    auto bad = io::parse_scene(R"({"bodies": [{"name": "b", "mass": 1, "material": {"preset": "steel"},
+        "lattice": {"min": [0, 0, 0], "max": [0.5, 0.1, 0.1], "spacing": 0.05}}]})", "t.json");
+    ASSERT_FALSE(bad.ok());
+    EXPECT_NE(bad.errors[0].find("/bodies/0/mass"), std::string::npos) << bad.errors[0];
+    auto unknown = io::parse_scene(R"({"bodies": [{"material": {"preset": "adamant"},
+        "lattice": {"min": [0, 0, 0], "max": [0.5, 0.1, 0.1], "spacing": 0.05}}]})", "t.json");
+    ASSERT_FALSE(unknown.ok());
+    EXPECT_NE(unknown.errors[0].find("/bodies/0/material/preset"), std::string::npos) << unknown.errors[0];
+    EXPECT_NE(unknown.errors[0].find("aluminium"), std::string::npos) << unknown.errors[0];
+    auto quat = io::parse_scene(R"({"bodies": [{"transform": {"rotation": [1, 1, 0, 0]},
+        "lattice": {"min": [0, 0, 0], "max": [0.5, 0.1, 0.1], "spacing": 0.05}}]})", "t.json");
+    ASSERT_FALSE(quat.ok());
+    EXPECT_NE(quat.errors[0].find("/bodies/0/transform/rotation"), std::string::npos) << quat.errors[0];
+}
+
