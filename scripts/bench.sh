@@ -40,6 +40,11 @@ cpu=$(lscpu | sed -n 's/^Model name:[[:space:]]*//p' | head -1)
 flags=$(lscpu | grep -o -w -E 'avx2|avx512f' | sort -u | tr '\n' ' ')
 kernel_path=$(grep -q -w avx512f /proc/cpuinfo && echo avx512 || (grep -q -w avx2 /proc/cpuinfo && echo avx2 || echo scalar))
 
+# The hand-written end of bench/results.md, from its marker line on, is carried over.
+kept=$(mktemp)
+trap 'rm -rf "$out" "$kept"' EXIT
+[ -f bench/results.md ] && awk 'index($0, "<!-- kept by scripts/bench.sh") == 1 { keep = 1 } keep' bench/results.md > "$kept"
+
 python3 - "$out" "$reps" "$cpu" "$(nproc)" "$flags" "$kernel_path" "$load_before" "$load_after" > bench/results.md <<'PY'
 import glob, json, math, os, statistics, sys
 
@@ -175,4 +180,7 @@ if others:
         ctr = ", ".join(f"{k}={statistics.median(r[k] for r in v):.4g}" for k in keys)
         print(f"| {f} | {name} | {t} {v[0]['time_unit']} | {ctr} |")
 PY
+if [ -s "$kept" ]; then
+  { echo; cat "$kept"; } >> bench/results.md
+fi
 echo "bench: wrote bench/results.md" >&2
