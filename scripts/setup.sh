@@ -15,6 +15,8 @@ packages=(
   xvfb xauth
   # the sanitizer build and the fuzzers (libclang-rt-14-dev holds the libFuzzer runtime)
   clang-14 libclang-rt-14-dev
+  # the API documentation (target pbdeform_docs, ctest test doxygen)
+  doxygen
 )
 
 missing=()
