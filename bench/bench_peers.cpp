@@ -241,7 +241,7 @@ struct BulletRun {
         soft->m_cfg.kDP = 0;
         soft->getCollisionShape()->setMargin(kRadius);
         // Bullet's own demos shuffle the links: its Gauss-Seidel in generation order is the
-        // unstable sweep of DESIGN.md.
+        // unstable sweep of docs/design.md.
         soft->randomizeConstraints();
         soft->setActivationState(DISABLE_DEACTIVATION);
         world.addSoftBody(soft.get());

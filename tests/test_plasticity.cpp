@@ -31,7 +31,7 @@ PanelRun dent_panel(float speed, bool plastic, int substeps) {
     b.radius = 0.0125f;
     b.damping = 3.0f;
     // Compliance-dominated (alpha / h^2 well above the inverse mass): stiffness that holds
-    // whatever the substep count (DESIGN.md).
+    // whatever the substep count (docs/design.md).
     b.link_compliance = 3e-3f;
     if (plastic) b.plastic = {.enabled = true, .yield = 0.01f, .max = 0.5f, .creep = 0};
     for (std::uint32_t i = 0; i < b.cage.positions.size(); ++i) {

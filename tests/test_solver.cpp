@@ -129,7 +129,7 @@ TEST(Solver, BodyFarFromTheOriginDeformsAsOneNearIt) {
 
 class StiffLattice : public ::testing::TestWithParam<Sweep> {};
 
-// DESIGN.md "The sweep order decides stability": n^3, compliance 1e-5, 1 g particles,
+// docs/design.md "The sweep order decides stability": n^3, compliance 1e-5, 1 g particles,
 // 10 substeps, falling 0.5 m onto the plane and resting there for 10 s.
 void expect_stable_fall_and_rest(int n, Sweep sweep) {
     World w({.substeps = 10, .sweep = sweep});

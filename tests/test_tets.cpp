@@ -93,7 +93,7 @@ TEST(Tets, MeshCageCellsGetTets) {
     EXPECT_TRUE(cage::from_mesh(box, 0.1f, 0).cage.tets.empty());
 }
 
-// DESIGN.md: the rest state must be exactly stress-free; the issue: under 1e-6 m over 10 s.
+// docs/design.md: the rest state must be exactly stress-free; the issue: under 1e-6 m over 10 s.
 TEST(Tets, RestStateStaysPutForTenSeconds) {
     for (auto model : {TetMaterial::Model::neo_hookean, TetMaterial::Model::volume}) {
         World w({.substeps = 20, .gravity = {0, 0, 0}});
@@ -112,7 +112,7 @@ TEST(Tets, RestStateStaysPutForTenSeconds) {
 
 // Euler-Bernoulli: a cantilever of length L under its own weight q per length deflects at its
 // tip by q L^4 / (8 E I). 6 cells thick, 4 wide, 48 long (L = 8 t); 5-tet cells lock a little
-// (DESIGN.md: 0.952 of beam theory at 6 cells across), shear adds ~1.6%.
+// (docs/design.md: 0.952 of beam theory at 6 cells across), shear adds ~1.6%.
 struct Cantilever {
     double ratio, delta_over_l, ms_per_frame;
 };
@@ -352,12 +352,12 @@ TEST(Tets, SceneKeys) {
     }
 }
 
-// Every order the solver uses gets a stability run (DESIGN.md): a stiff tet block in free
+// Every order the solver uses gets a stability run (docs/design.md): a stiff tet block in free
 // fall and on the ground, shuffled and symmetric sweeps, 10 s: finite, never inverted.
 TEST(Tets, StiffBlockStableInEverySweepOrder) {
     for (Sweep sweep : {Sweep::shuffled, Sweep::symmetric}) {
         World w({.substeps = 20, .sweep = sweep});
-        // At the edge of the stable regime DESIGN.md measured: mu h^2 / (rho s^2) = 0.2.
+        // At the edge of the stable regime docs/design.md measured: mu h^2 / (rho s^2) = 0.2.
         BodySettings b = tet_block({-0.3f, 0.5f, -0.3f}, {0.3f, 1.1f, 0.3f}, 0.05f, 216, 2e6f, 0.4f);
         auto id = w.add_body(b);
         w.add_collider({Plane{{0, 1, 0}, 0}});

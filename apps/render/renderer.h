@@ -1,5 +1,5 @@
 // The OpenGL 3.3 core renderer shared by pbdeform-viewer and `pbdeform render`.
-// Immediate mode, like the DebugDraw interface of DESIGN.md: callers queue triangles,
+// Immediate mode, like the DebugDraw interface of docs/design.md: callers queue triangles,
 // lines and particle spheres (or a whole World with add_world), render() draws the queue
 // into the bound framebuffer and clears it. Needs a current GL 3.3+ core context.
 #pragma once

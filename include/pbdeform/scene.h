@@ -1,4 +1,4 @@
-// Scene files (../shared/scene-format.md): JSON -> validated settings -> a World.
+// Scene files (docs/scene-format.md): JSON -> validated settings -> a World.
 #pragma once
 
 #include <cstdint>

@@ -1,4 +1,4 @@
-// Skinning a render mesh to the particles of a soft body (DESIGN.md, "Skinning").
+// Skinning a render mesh to the particles of a soft body (docs/design.md, "Skinning").
 // Binding once: each vertex to its nearest particles, as offsets in their rest frames.
 // Every frame: one rotation per particle from the deformation of its link neighbourhood
 // (Müller et al. 2016, warm-started), then linear blend or dual quaternion skinning.

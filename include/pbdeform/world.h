@@ -105,7 +105,7 @@ public:
     std::size_t tet_count(BodyId id) const;
     // One line per body whose material is outside the regime the solver handles at this
     // frame length (dt split into settings().substeps): Neo-Hookean tets whose stability
-    // ratio mu h^2 / (rho s^2) passes 0.2 (DESIGN.md). Empty when all is well.
+    // ratio mu h^2 / (rho s^2) passes 0.2 (docs/design.md). Empty when all is well.
     std::vector<std::string> material_warnings(float dt) const;
     BodyId body_at(std::size_t i) const;
     ColliderId collider_at(std::size_t i) const;

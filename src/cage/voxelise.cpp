@@ -1,4 +1,4 @@
-// cage::from_mesh: particles on the grid points inside a closed mesh (DESIGN.md, "Making a
+// cage::from_mesh: particles on the grid points inside a closed mesh (docs/design.md, "Making a
 // cage from a mesh"). Inside means a generalised winding number >= 1/2 (Jacobson et al.
 // 2013), which degrades gracefully with holes, evaluated with a bounding volume hierarchy
 // whose far nodes are replaced by their dipole (Barill et al. 2018, first order): a few
