@@ -73,6 +73,10 @@ public:
     World& operator=(const World&) = delete;
 
     BodyId add_body(const BodySettings& body);
+    // add_body for each, in order, with the link layout rebuilt once for the batch (a scene
+    // of many bodies loads in time linear in their number, not quadratic). Every body is
+    // checked first: on a throw the World is unchanged.
+    std::vector<BodyId> add_bodies(std::span<const BodySettings> bodies);
     ColliderId add_collider(const ColliderSettings& collider);
 
     // Advances by dt (s) in settings().substeps substeps.

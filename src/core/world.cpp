@@ -733,11 +733,18 @@ World::World(World&&) noexcept = default;
 World& World::operator=(World&&) noexcept = default;
 
 BodyId World::add_body(const BodySettings& body) {
-    s_->not_while_stepping("add_body");
+    return add_bodies(std::span<const BodySettings>(&body, 1)).front();
+}
+
+namespace {
+
+// Every check add_body makes, before anything changes; `before` particles are already in
+// the world (or ahead of this body in the same add_bodies). Returns the links' colours.
+std::vector<std::uint16_t> check_body(const BodySettings& body, std::size_t before) {
     const Cage& c = body.cage;
     const std::size_t n = c.positions.size();
     if (n == 0) fail("body '" + body.name + "' has no particles");
-    if (s_->x.size() + n > (std::size_t(1) << 26)) fail("too many particles in the world");
+    if (before + n > (std::size_t(1) << 26)) fail("too many particles in the world");
     for (std::size_t i = 0; i < n; ++i)
         if (!is_finite(c.positions[i])) fail("body '" + body.name + "': particle " + std::to_string(i) + " is not finite");
     if (!c.masses.empty()) {
@@ -786,9 +793,39 @@ BodyId World::add_body(const BodySettings& body) {
     }
 
     MaterialState::validate(body);
+    return colours;
+}
 
-    // All checks passed: from here on nothing throws but allocation.
+}  // namespace
+
+std::vector<BodyId> World::add_bodies(std::span<const BodySettings> bodies) {
+    s_->not_while_stepping("add_body");
+    std::vector<std::vector<std::uint16_t>> colours(bodies.size());
+    std::size_t before = s_->x.size();
+    for (std::size_t k = 0; k < bodies.size(); ++k) {
+        colours[k] = check_body(bodies[k], before);
+        before += bodies[k].cage.positions.size();
+    }
+    // All checks passed: from here on nothing throws but allocation. The layouts derived
+    // from every body (links, adjacency, scratch) are rebuilt once for the whole batch, so
+    // a scene of many bodies loads in time linear in their number.
+    std::vector<BodyId> ids;
+    ids.reserve(bodies.size());
+    for (std::size_t k = 0; k < bodies.size(); ++k) ids.push_back(s_->commit_body(bodies[k], std::move(colours[k])));
+    if (bodies.empty()) return ids;
     State& s = *s_;
+    s.rebuild_links();
+    s.rebuild_adjacency();
+    s.contacts.list.reserve(s.x.size());
+    if (s.any_pairs) s.pairs.reserve(s.x.size());
+    reserve_rigid_scratch(s);
+    return ids;
+}
+
+BodyId World::State::commit_body(const BodySettings& body, std::vector<std::uint16_t> colours) {
+    const Cage& c = body.cage;
+    const std::size_t n = c.positions.size();
+    State& s = *this;
     const auto index = std::uint32_t(s.bodies.size());
     State::BodyRec rec;
     rec.settings = body;
@@ -822,12 +859,7 @@ BodyId World::add_body(const BodySettings& body) {
     s.body_damping_factor.push_back(1.0f);
     s.bodies.push_back(std::move(rec));
     s.any_plasticity = s.any_plasticity || body.plastic.enabled || body.break_strain > 0;
-    s.rebuild_links();
-    s.rebuild_adjacency();
     s.materials.add_body(body, s.bodies.back().first, {s.mass.end() - std::ptrdiff_t(n), s.mass.end()}, s.x.size());
-    s.contacts.list.reserve(s.x.size());
-    if (s.any_pairs) s.pairs.reserve(s.x.size());
-    reserve_rigid_scratch(s);
     s.min_radius = s.bodies.size() == 1 ? body.radius : std::min(s.min_radius, body.radius);
     return {index, s.bodies.back().generation};
 }

@@ -139,6 +139,8 @@ struct World::State {
     std::vector<std::uint32_t> adj_begin{0}, adj;  // CSR of every particle's linked neighbours
     std::vector<Vec3> rest_position;
     void rebuild_adjacency();
+    // add_bodies' commit of one checked body (the layouts are rebuilt after the batch).
+    BodyId commit_body(const BodySettings& body, std::vector<std::uint16_t> colours);
 
     // Tetrahedra and shape matching (core/materials.h). Plastic rest shapes (tets.dm_inv,
     // tet_plastic.fp, sm.sp and sm.q) and sm.rot outlive a step.
