@@ -34,7 +34,11 @@ void ParticlePairs::find(const P4* x, const float* radius, std::size_t count, co
     bucket_start_.assign(std::size_t(buckets) + 1, 0);
     items_.resize(count);
     cell_of_.resize(count);
-    auto cell_index = [&](double c) { return std::int64_t(std::floor(c * double(inv))); };
+    // Clamped: a particle flung past 1e18 cells away made the conversion undefined.
+    auto cell_index = [&](double c) {
+        const double q = std::floor(c * double(inv));
+        return q < 4e18 ? (q > -4e18 ? std::int64_t(q) : std::int64_t(-4e18)) : std::int64_t(4e18);  // NaN: +4e18
+    };
     // Counting sort of the particles into buckets, in index order (deterministic).
     for (std::size_t i = 0; i < count; ++i) {
         if (!f.collide[f.body[i]]) {
@@ -56,16 +60,20 @@ void ParticlePairs::find(const P4* x, const float* radius, std::size_t count, co
         if (cell_of_[i] == UINT32_MAX) continue;
         const std::int64_t ci = cell_index(x[i].x), cj = cell_index(x[i].y), ck = cell_index(x[i].z);
         int nseen = 0;
-        for (int dz = -1; dz <= 1; ++dz)
-            for (int dy = -1; dy <= 1; ++dy)
-                for (int dx = -1; dx <= 1; ++dx) {
+        std::size_t mine = 0, scanned = 0;  // candidates with i as the lower index; particles looked at
+        for (int dz = -1; dz <= 1 && mine < kMaxPairsPerParticle; ++dz)
+            for (int dy = -1; dy <= 1 && mine < kMaxPairsPerParticle; ++dy)
+                for (int dx = -1; dx <= 1 && mine < kMaxPairsPerParticle; ++dx) {
                     const std::uint32_t bkt = hash_cell(ci + dx, cj + dy, ck + dz, buckets);
                     // Two neighbour cells may hash to one bucket: scan it once.
                     if (std::find(seen, seen + nseen, bkt) != seen + nseen) continue;
                     seen[nseen++] = bkt;
-                    for (std::uint32_t s = bucket_start_[bkt]; s < bucket_start_[bkt + 1]; ++s) {
-                        const std::uint32_t j = items_[s];
-                        if (j <= i) continue;
+                    // A bucket holds its particles in index order: start past i.
+                    const std::uint32_t* first = items_.data() + bucket_start_[bkt];
+                    const std::uint32_t* last = items_.data() + bucket_start_[bkt + 1];
+                    for (const std::uint32_t* s = std::upper_bound(first, last, std::uint32_t(i));
+                         s != last && mine < kMaxPairsPerParticle && scanned < kMaxScannedPerParticle; ++s, ++scanned) {
+                        const std::uint32_t j = *s;
                         const std::uint32_t bi = f.body[i], bj = f.body[j];
                         const float reach = radius[i] + radius[j];
                         if (bi == bj) {
@@ -78,6 +86,7 @@ void ParticlePairs::find(const P4* x, const float* radius, std::size_t count, co
                         if (dx_ * dx_ + dy_ * dy_ + dz_ * dz_ < lim * lim) {
                             a_.push_back(std::uint32_t(i));
                             b_.push_back(j);
+                            ++mine;
                         }
                     }
                 }

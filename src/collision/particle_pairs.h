@@ -25,6 +25,14 @@ struct PairFilter {
 
 class ParticlePairs {
 public:
+    // At most this many candidates per particle as the pair's lower index (the first found
+    // in cell and index order): particles cannot pack that densely without overlapping, and
+    // bodies placed on top of one another (40k coincident particles) made the list
+    // quadratic, gigabytes of pairs and seconds a step.
+    static constexpr std::size_t kMaxPairsPerParticle = 256;
+    // And at most this many particles looked at for one (in the 27 cells around it), so a
+    // pile of particles that may not collide with each other costs linear time, not quadratic.
+    static constexpr std::size_t kMaxScannedPerParticle = 8192;
     // Rebuilds the candidate list: pairs closer than r_a + r_b + margin now.
     void find(const P4* x, const float* radius, std::size_t count, const PairFilter& filter, float margin);
     // Pushes touching candidates apart (Gauss-Seidel in a fixed order) with Coulomb friction
