@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <limits>
 #include <stdexcept>
@@ -243,6 +244,22 @@ Skin::Skin(const Mesh& rest_mesh, std::span<const Vec3> rest_particles,
         if (!is_finite(rest_particles[i])) invalid("non-finite rest position of particle " + std::to_string(i));
     for (std::size_t i = 0; i < nv; ++i)
         if (!is_finite(rest_mesh.positions[i])) invalid("non-finite position of mesh vertex " + std::to_string(i));
+    // The binding's squared distances are floats: a coordinate past 1e18 m could make one
+    // overflow to inf, and the nearest-particle search then found no particle at all and
+    // indexed past its result (a vertex at 2e19 crashed the command).
+    constexpr float kMaxCoordinate = 1e18f;
+    const auto too_far = [&](Vec3 p) {
+        return std::fabs(p.x) > kMaxCoordinate || std::fabs(p.y) > kMaxCoordinate || std::fabs(p.z) > kMaxCoordinate;
+    };
+    for (std::size_t i = 0; i < np; ++i)
+        if (too_far(rest_particles[i])) invalid("particle " + std::to_string(i) + " lies more than 1e18 m from the origin");
+    for (std::size_t i = 0; i < nv; ++i)
+        if (too_far(rest_mesh.positions[i])) {
+            char at[96];
+            std::snprintf(at, sizeof at, "[%g, %g, %g]", double(rest_mesh.positions[i].x), double(rest_mesh.positions[i].y),
+                          double(rest_mesh.positions[i].z));
+            invalid("mesh vertex " + std::to_string(i) + " lies more than 1e18 m from the origin (at " + at + ")");
+        }
     for (std::size_t l = 0; l < links.size(); ++l)
         for (uint32_t p : links[l])
             if (p >= np)
@@ -299,7 +316,12 @@ Skin::Skin(const Mesh& rest_mesh, std::span<const Vec3> rest_particles,
         for (std::size_t v = begin; v < end; ++v) {
             const Vec3 p = rest_mesh.positions[v];
             const float q[3] = {p.x, p.y, p.z};
-            const std::size_t found = tree.knnSearch(q, query, idx, dist2);
+            std::size_t found = tree.knnSearch(q, query, idx, dist2);
+            if (found == 0) {  // cannot happen within the bounds checked above; never index past
+                idx[0] = 0;
+                dist2[0] = length2(p - rest_particles_[0]);
+                found = 1;
+            }
             uint32_t* out_p = &influence_particle_[v * k];
             float* out_w = &influence_weight_[v * k];
             Vec3* out_o = &influence_offset_[v * k];
