@@ -321,7 +321,14 @@ TEST_F(MeshFiles, GlbMorphAnimationRoundTrip) {
     const std::vector<float> times = read_floats(j, bin, sampler["input"].get<int>());
     ASSERT_EQ(times.size(), frames.size());
     EXPECT_NEAR(times[4], 4.0f / 30.0f, 1e-7f);
-    EXPECT_EQ(read_floats(j, bin, sampler["output"].get<int>()).size(), frames.size() * frames.size());
+    // The weights: frames x frames of them, sparse (target f at 1 in key f, 0 elsewhere).
+    const auto& weights = j["accessors"][sampler["output"].get<std::size_t>()];
+    EXPECT_EQ(weights["count"].get<std::size_t>(), frames.size() * frames.size());
+    ASSERT_EQ(weights["sparse"]["count"].get<std::size_t>(), frames.size());
+    const auto& index_view = j["bufferViews"][weights["sparse"]["indices"]["bufferView"].get<std::size_t>()];
+    std::vector<uint32_t> keys(frames.size());
+    std::memcpy(keys.data(), bin.data() + index_view["byteOffset"].get<std::size_t>(), keys.size() * 4);
+    for (std::size_t f = 0; f < frames.size(); ++f) EXPECT_EQ(keys[f], f * frames.size() + f);
     EXPECT_EQ(j["animations"][0]["channels"][0]["target"]["path"], "weights");
 
     EXPECT_THROW(write_glb(dir_ / "bad.glb", rest, {std::vector<Vec3>(3)}, 30.0f), MeshError);

@@ -1,9 +1,12 @@
 // Render meshes: loading (OBJ, glTF), generated shapes and export.
 #pragma once
 
+#include <array>
 #include <cstdint>
+#include <cstdio>
 #include <filesystem>
 #include <iosfwd>
+#include <span>
 #include <stdexcept>
 #include <string>
 #include <string_view>
@@ -35,6 +38,32 @@ public:
 // to the OBJ convention (v up). Throws MeshError: missing file, parse error, no triangles,
 // index out of range, non-finite coordinate, unsupported extension.
 Mesh load_mesh(const std::filesystem::path& path);
+
+// What load_mesh may read. With roots, every file it opens (the mesh itself and a glTF's
+// external buffers; image URIs are never read but must point inside too) must resolve,
+// symlinks followed, inside one of them; data: URIs are always allowed. Every file must be
+// a regular file (no FIFO or device, which block or never end) of at most max_file_bytes,
+// refused before anything is read.
+struct MeshReadPolicy {
+    std::vector<std::filesystem::path> roots;  // empty: anywhere
+    std::uintmax_t max_file_bytes = std::uintmax_t(1) << 30;
+    std::string hint;  // appended to the message that refuses a file outside the roots
+};
+// The policy load_mesh and load_mesh_from_memory follow on this thread while the guard
+// lives (load_scene sets one for the scene's folder); nested guards restore the outer one.
+class ScopedMeshReadPolicy {
+public:
+    explicit ScopedMeshReadPolicy(MeshReadPolicy policy);
+    ~ScopedMeshReadPolicy();
+    ScopedMeshReadPolicy(const ScopedMeshReadPolicy&) = delete;
+    ScopedMeshReadPolicy& operator=(const ScopedMeshReadPolicy&) = delete;
+
+private:
+    MeshReadPolicy policy_;
+    const MeshReadPolicy* previous_;
+};
+// Whether `path` (which must exist) resolves, symlinks followed, inside one of `roots`.
+bool path_inside(const std::filesystem::path& path, const std::vector<std::filesystem::path>& roots);
 // load_mesh on bytes in memory: format is the extension (".obj", ".gltf" or ".glb", any
 // case), label names the source in errors; a .gltf's external buffers are looked up in
 // label's folder. load_mesh reads the file and calls this.
@@ -68,8 +97,14 @@ Mesh make_torus(float major, float minor, int major_segments, int minor_segments
 
 // Wavefront OBJ: "o name", v, vn, vt (when present), faces "f a/b/c" (1-based; the
 // v/vt/vn indices are equal since every vertex has its own normal and uv). Floats are
-// written with 9 significant digits so a load gives the same values back.
+// written with 9 significant digits so a load gives the same values back. The name is
+// written as obj_name makes it: one line, whatever it holds.
 void write_obj(std::ostream& out, const Mesh& mesh, std::string_view object_name);
+
+// An object name as one OBJ line: control characters (a newline would start a line of
+// its own, read as more vertices) and backslashes escaped as \n, \t, \xNN, \\; empty
+// gives "mesh".
+std::string obj_name(std::string_view name);
 
 // The next 1-based v, vt and vn indices of an OBJ file that holds several objects.
 struct ObjIndices {
@@ -81,9 +116,46 @@ void write_obj(std::ostream& out, const Mesh& mesh, std::string_view object_name
 
 // Binary glTF 2.0 of the rest mesh with one morph target per frame (position and normal
 // differences from rest) and an animation that switches the targets' weights on in turn
-// at fps frames per second (linear in between). Each frame must have one position per
-// rest vertex. Throws MeshError when the file cannot be written or the sizes disagree.
+// at fps frames per second (linear in between; the weights are a sparse accessor, one
+// value a key, so the file grows linearly with the frames). Each frame must have one
+// position per rest vertex. Throws MeshError when the file cannot be written or the sizes
+// disagree. Written through GlbWriter.
 void write_glb(const std::filesystem::path& path, const Mesh& rest,
                const std::vector<std::vector<Vec3>>& frame_positions, float fps);
+
+// write_glb a frame at a time: the frames' bytes go to `scratch` as they come (memory stays
+// that of one frame however long the run), and finish() writes the file `path`: the
+// header, the JSON and the binary chunk copied from the scratch file. Every write is
+// checked; failures throw MeshError naming the file (`label` in messages about the mesh
+// and the frames). The scratch file is removed by finish() and by the destructor. At most
+// kMaxFrames frames (the sparse weights' indices are 32-bit).
+class GlbWriter {
+public:
+    static constexpr std::size_t kMaxFrames = 65535;
+    GlbWriter(const std::filesystem::path& label, const std::filesystem::path& scratch, const Mesh& rest, float fps);
+    ~GlbWriter();
+    GlbWriter(const GlbWriter&) = delete;
+    GlbWriter& operator=(const GlbWriter&) = delete;
+    void add_frame(std::span<const Vec3> positions);
+    std::size_t frames() const { return targets_.size(); }
+    // Writes the whole .glb to path (any name: the caller renames it into place).
+    void finish(const std::filesystem::path& path);
+
+private:
+    struct Target {
+        std::size_t offset;  // of the position deltas in the binary chunk; normals follow
+        std::array<float, 3> lo, hi;
+    };
+    void put(const void* data, std::size_t bytes);
+    std::filesystem::path label_, scratch_;
+    std::FILE* file_ = nullptr;
+    Mesh rest_;
+    float fps_;
+    std::size_t bytes_ = 0;  // of the binary chunk so far
+    std::size_t rest_bytes_ = 0;
+    std::vector<Target> targets_;
+    std::vector<Vec3> delta_;
+    Mesh frame_;
+};
 
 }  // namespace pbdeform

@@ -21,7 +21,7 @@ void write_frame_obj(std::ostream& out, const World& world, std::span<const Mesh
             write_obj(out, *meshes[bi], name, next);
             continue;
         }
-        out << "o " << name << '\n';
+        out << "o " << obj_name(name) << '\n';  // one line, whatever the name holds
         auto ps = world.positions(id);
         for (const Vec3& p : ps) out << "v " << format_float(p.x) << ' ' << format_float(p.y) << ' ' << format_float(p.z) << '\n';
         for (const Link& l : world.links(id)) out << "l " << next.v + l[0] << ' ' << next.v + l[1] << '\n';

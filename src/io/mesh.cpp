@@ -4,6 +4,7 @@
 #include <array>
 #include <bit>
 #include <cmath>
+#include <cerrno>
 #include <cstring>
 #include <fstream>
 #include <iomanip>
@@ -34,6 +35,7 @@
 #define TINYGLTF_IMPLEMENTATION
 #define TINYGLTF_NO_STB_IMAGE
 #define TINYGLTF_NO_STB_IMAGE_WRITE
+#define TINYGLTF_NO_EXTERNAL_IMAGE
 #include <tiny_gltf.h>
 #pragma GCC diagnostic pop
 
@@ -43,6 +45,60 @@ namespace {
 
 [[noreturn]] void fail(const std::filesystem::path& path, const std::string& what) {
     throw MeshError(path.string() + ": " + what);
+}
+
+// ---- What may be read (issue 19) ----
+
+const MeshReadPolicy kAnywhere{};
+thread_local const MeshReadPolicy* g_policy = nullptr;
+const MeshReadPolicy& policy() { return g_policy ? *g_policy : kAnywhere; }
+
+// Refuses `path` unless it is a regular file within the policy's size and roots; returns
+// its size.
+std::uintmax_t check_readable(const std::filesystem::path& path, const MeshReadPolicy& pol) {
+    std::error_code ec;
+    const auto st = std::filesystem::status(path, ec);
+    if (ec || !std::filesystem::exists(st)) fail(path, "no such file");
+    if (std::filesystem::is_directory(st)) fail(path, "expected a file, found a directory");
+    if (!std::filesystem::is_regular_file(st))
+        fail(path, "expected a regular file, found a FIFO, socket or device (which could block or never end)");
+    if (!pol.roots.empty() && !path_inside(path, pol.roots)) {
+        std::string roots;
+        for (const auto& r : pol.roots) roots += (roots.empty() ? "" : ", ") + r.string();
+        fail(path, "outside the folders this scene may read (" + roots + ")" + pol.hint);
+    }
+    const std::uintmax_t size = std::filesystem::file_size(path, ec);
+    if (ec) fail(path, "cannot read the file: " + ec.message());
+    if (size > pol.max_file_bytes)
+        fail(path, "file too large: " + std::to_string(size) + " bytes (at most " + std::to_string(pol.max_file_bytes) +
+                       " for a mesh or one of its buffers)");
+    return size;
+}
+
+// The whole file, checked first: a 20 GB sparse buffer is refused, never allocated.
+std::string read_checked(const std::filesystem::path& path, const MeshReadPolicy& pol) {
+    const std::uintmax_t size = check_readable(path, pol);
+    std::ifstream in(path, std::ios::binary);
+    if (!in) fail(path, "cannot open the file");
+    std::string data(static_cast<std::size_t>(size), '\0');
+    in.read(data.data(), std::streamsize(size));
+    if (std::size_t(in.gcount()) != size) fail(path, "cannot read the file (it changed while read)");
+    return data;
+}
+
+// %XX escapes of a URI decoded (as tinygltf does before opening it).
+std::string uri_decode(const std::string& uri) {
+    std::string out;
+    for (std::size_t i = 0; i < uri.size(); ++i) {
+        if (uri[i] == '%' && i + 2 < uri.size() && std::isxdigit(static_cast<unsigned char>(uri[i + 1])) &&
+            std::isxdigit(static_cast<unsigned char>(uri[i + 2]))) {
+            out += char(std::stoi(uri.substr(i + 1, 2), nullptr, 16));
+            i += 2;
+        } else {
+            out += uri[i];
+        }
+    }
+    return out;
 }
 
 // Checks what every loader promises: triangles, indices in range, finite numbers.
@@ -88,7 +144,36 @@ struct TripleHash {
     }
 };
 
+// tinyobj's triangulation of a polygon takes time quadratic in its corners (a 250k-corner
+// face took 90 s): larger faces are refused, with their line, before it sees them.
+constexpr std::size_t kMaxFaceCorners = 16384;
+
+void check_face_sizes(const std::filesystem::path& path, const std::string& text) {
+    std::size_t line = 1;
+    for (std::size_t i = 0; i < text.size();) {
+        std::size_t end = text.find('\n', i);
+        if (end == std::string::npos) end = text.size();
+        std::size_t k = i;
+        while (k < end && (text[k] == ' ' || text[k] == '\t')) ++k;
+        if (k + 1 < end && text[k] == 'f' && (text[k + 1] == ' ' || text[k + 1] == '\t')) {
+            std::size_t corners = 0;
+            bool in_token = false;
+            for (std::size_t c = k + 1; c < end; ++c) {
+                const bool space = text[c] == ' ' || text[c] == '\t' || text[c] == '\r';
+                if (!space && !in_token) ++corners;
+                in_token = !space;
+            }
+            if (corners > kMaxFaceCorners)
+                fail(path, "line " + std::to_string(line) + ": a face of " + std::to_string(corners) +
+                               " corners (at most " + std::to_string(kMaxFaceCorners) + ")");
+        }
+        i = end + 1;
+        ++line;
+    }
+}
+
 Mesh load_obj(const std::filesystem::path& path, const std::string& text) {
+    check_face_sizes(path, text);
     tinyobj::ObjReaderConfig config;
     config.triangulate = true;
     config.vertex_color = false;
@@ -303,10 +388,73 @@ void collect(const tinygltf::Model& model, int node_index, const Mat4& parent, s
     for (int child : node.children) collect(model, child, world, out, depth + 1, seen);
 }
 
+// tinygltf's file access, through the read policy. Its own ExpandFilePath ran wordexp on
+// the URI (a shell's expansion of whatever the file holds); here a path is only a path.
+struct GltfFiles {
+    const MeshReadPolicy* policy;
+    std::string refused;  // the policy's message, when it refused a file
+};
+bool gltf_file_exists(const std::string& abs_filename, void* user) {
+    (void)user;
+    std::error_code ec;
+    return std::filesystem::exists(abs_filename, ec);
+}
+std::string gltf_expand(const std::string& path, void*) { return path; }
+bool gltf_read(std::vector<unsigned char>* out, std::string* err, const std::string& file, void* user) {
+    auto* files = static_cast<GltfFiles*>(user);
+    try {
+        const std::string data = read_checked(file, *files->policy);
+        out->assign(data.begin(), data.end());
+        return true;
+    } catch (const MeshError& e) {
+        if (files->refused.empty()) files->refused = e.what();
+        if (err) *err += e.what();
+        return false;
+    }
+}
+bool gltf_write(std::string* err, const std::string&, const std::vector<unsigned char>&, void*) {
+    if (err) *err += "the loader writes no files";
+    return false;
+}
+
+// Every external URI of the file (buffers and images), checked against the policy's roots
+// before tinygltf opens any: an absolute one, or one with "..", or through a symlink, that
+// lands outside is refused by name (tinygltf joined an absolute URI onto the folder, or read
+// it as it was when the folder was "").
+void check_uris(const std::filesystem::path& path, bool binary, const std::string& data, const MeshReadPolicy& pol) {
+    if (pol.roots.empty()) return;
+    std::string_view text = data;
+    if (binary) {
+        std::uint32_t length = 0;
+        if (data.size() < 20) return;
+        std::memcpy(&length, data.data() + 12, 4);
+        if (length > data.size() - 20) return;
+        text = std::string_view(data).substr(20, length);
+    }
+    const nlohmann::json j = nlohmann::json::parse(text, nullptr, false);
+    if (!j.is_object()) return;  // tinygltf reports it
+    for (const char* kind : {"buffers", "images"}) {
+        const auto list = j.find(kind);
+        if (list == j.end() || !list->is_array()) continue;
+        for (const auto& entry : *list) {
+            if (!entry.is_object() || !entry.contains("uri") || !entry["uri"].is_string()) continue;
+            const std::string uri = entry["uri"].get<std::string>();
+            if (uri.empty() || uri.rfind("data:", 0) == 0) continue;
+            const std::filesystem::path where = path.parent_path() / std::filesystem::path(uri_decode(uri));
+            if (!path_inside(where, pol.roots))
+                fail(where, std::string(kind) == "buffers" ? "outside the folders this scene may read" + pol.hint
+                                                           : "image outside the folders this scene may read" + pol.hint);
+        }
+    }
+}
+
 Mesh load_gltf(const std::filesystem::path& path, bool binary, const std::string& data) {
+    check_uris(path, binary, data, policy());
     tinygltf::Model model;
     tinygltf::TinyGLTF loader;
     loader.SetImageLoader(&ignore_image, nullptr);
+    GltfFiles files{&policy(), {}};
+    loader.SetFsCallbacks({&gltf_file_exists, &gltf_expand, &gltf_read, &gltf_write, &files});
     std::string err, warn;
     // External buffers are found beside the file, as tinygltf's own file loaders do.
     const std::string base_dir = path.parent_path().string();
@@ -314,6 +462,7 @@ Mesh load_gltf(const std::filesystem::path& path, bool binary, const std::string
     const bool ok = binary ? loader.LoadBinaryFromMemory(&model, &err, &warn,
                                                          reinterpret_cast<const unsigned char*>(data.data()), length, base_dir)
                            : loader.LoadASCIIFromString(&model, &err, &warn, data.data(), length, base_dir);
+    if (!files.refused.empty()) throw MeshError(files.refused);
     if (!ok) {
         while (!err.empty() && (err.back() == '\n' || err.back() == '\r')) err.pop_back();
         fail(path, "parse error: " + (err.empty() ? std::string("unreadable glTF") : err));
@@ -431,12 +580,36 @@ Mesh load_gltf(const std::filesystem::path& path, bool binary, const std::string
 
 }  // namespace
 
-Mesh load_mesh(const std::filesystem::path& path) {
+ScopedMeshReadPolicy::ScopedMeshReadPolicy(MeshReadPolicy p) : policy_(std::move(p)), previous_(g_policy) {
+    for (auto& r : policy_.roots) {
+        std::error_code ec;
+        auto c = std::filesystem::weakly_canonical(std::filesystem::absolute(r, ec), ec);
+        if (!ec) r = c;
+    }
+    g_policy = &policy_;
+}
+ScopedMeshReadPolicy::~ScopedMeshReadPolicy() { g_policy = previous_; }
+
+bool path_inside(const std::filesystem::path& path, const std::vector<std::filesystem::path>& roots) {
     std::error_code ec;
-    if (!std::filesystem::is_regular_file(path, ec)) fail(path, "no such file");
-    std::ifstream in(path, std::ios::binary);
-    std::string data{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
-    if (!in && !in.eof()) fail(path, "cannot read the file");
+    // Symlinks followed and ".." resolved: what would be opened.
+    const auto target = std::filesystem::weakly_canonical(std::filesystem::absolute(path, ec), ec);
+    if (ec) return false;
+    for (const auto& root : roots) {
+        std::error_code rec;
+        const auto r = std::filesystem::weakly_canonical(std::filesystem::absolute(root, rec), rec);
+        if (rec) continue;
+        auto ri = r.begin(), ti = target.begin();
+        for (; ri != r.end() && ti != target.end() && *ri == *ti; ++ri, ++ti) {}
+        // A root ending in a separator has an empty last element.
+        while (ri != r.end() && ri->empty()) ++ri;
+        if (ri == r.end()) return true;
+    }
+    return false;
+}
+
+Mesh load_mesh(const std::filesystem::path& path) {
+    const std::string data = read_checked(path, policy());
     return load_mesh_from_memory(data, path.extension().string(), path);
 }
 
@@ -619,6 +792,25 @@ Mesh make_torus(float major, float minor, int major_segments, int minor_segments
     return mesh;
 }
 
+std::string obj_name(std::string_view name) {
+    if (name.empty()) return "mesh";
+    std::string out;
+    for (unsigned char c : name) {
+        if (c == '\n') out += "\\n";
+        else if (c == '\r') out += "\\r";
+        else if (c == '\t') out += "\\t";
+        else if (c == '\\') out += "\\\\";
+        else if (c < 0x20 || c == 0x7f) {
+            char hex[8];
+            std::snprintf(hex, sizeof hex, "\\x%02x", unsigned(c));
+            out += hex;
+        } else {
+            out += char(c);
+        }
+    }
+    return out;
+}
+
 void write_obj(std::ostream& out, const Mesh& mesh, std::string_view object_name) {
     ObjIndices first;
     write_obj(out, mesh, object_name, first);
@@ -628,7 +820,7 @@ void write_obj(std::ostream& out, const Mesh& mesh, std::string_view object_name
     const bool has_normals = mesh.normals.size() == mesh.positions.size() && !mesh.normals.empty();
     const bool has_uvs = mesh.uvs.size() == 2 * mesh.positions.size() && !mesh.uvs.empty();
     const auto old_precision = out.precision(9);  // max_digits10 of float: exact round trip
-    out << "o " << (object_name.empty() ? std::string_view("mesh") : object_name) << '\n';
+    out << "o " << obj_name(object_name) << '\n';
     for (const Vec3& p : mesh.positions) out << "v " << p.x << ' ' << p.y << ' ' << p.z << '\n';
     if (has_uvs)
         for (std::size_t i = 0; i < mesh.positions.size(); ++i)
@@ -658,146 +850,224 @@ void write_obj(std::ostream& out, const Mesh& mesh, std::string_view object_name
 
 namespace {
 
-// Appends raw little-endian values to the single buffer, 4-byte aligned, and returns a
-// view over them.
-int add_view(tinygltf::Model& model, const void* data, std::size_t bytes, int target) {
-    auto& buf = model.buffers[0].data;
-    while (buf.size() % 4) buf.push_back(0);
-    tinygltf::BufferView view;
-    view.buffer = 0;
-    view.byteOffset = buf.size();
-    view.byteLength = bytes;
-    view.target = target;
-    const auto* p = static_cast<const unsigned char*>(data);
-    buf.insert(buf.end(), p, p + bytes);
-    model.bufferViews.push_back(view);
-    return int(model.bufferViews.size() - 1);
+constexpr int kFloat = 5126, kUnsignedInt = 5125, kArrayBuffer = 34962, kElementArrayBuffer = 34963;
+
+nlohmann::ordered_json bounds_json(const std::array<float, 3>& v) { return {double(v[0]), double(v[1]), double(v[2])}; }
+
+void bounds_of(std::span<const Vec3> v, std::array<float, 3>& lo, std::array<float, 3>& hi) {
+    lo = {INFINITY, INFINITY, INFINITY}, hi = {-INFINITY, -INFINITY, -INFINITY};
+    for (const Vec3& p : v)
+        for (int c = 0; c < 3; ++c) lo[std::size_t(c)] = std::min(lo[std::size_t(c)], p[c]), hi[std::size_t(c)] = std::max(hi[std::size_t(c)], p[c]);
+    if (v.empty()) lo = hi = {0, 0, 0};
 }
 
-int add_accessor(tinygltf::Model& model, int view, int component_type, int type, std::size_t count,
-                 std::vector<double> min = {}, std::vector<double> max = {}) {
-    tinygltf::Accessor acc;
-    acc.bufferView = view;
-    acc.componentType = component_type;
-    acc.type = type;
-    acc.count = count;
-    acc.minValues = std::move(min);
-    acc.maxValues = std::move(max);
-    model.accessors.push_back(acc);
-    return int(model.accessors.size() - 1);
-}
-
-int add_vec3s(tinygltf::Model& model, const std::vector<Vec3>& v, bool with_bounds) {
-    static_assert(sizeof(Vec3) == 12);
-    std::vector<double> lo, hi;
-    if (with_bounds) {
-        Vec3 a{INFINITY, INFINITY, INFINITY}, b{-INFINITY, -INFINITY, -INFINITY};
-        for (const Vec3& p : v) {
-            a = vmin(a, p);
-            b = vmax(b, p);
-        }
-        if (v.empty()) a = b = Vec3{};
-        lo = {a.x, a.y, a.z};
-        hi = {b.x, b.y, b.z};
-    }
-    const int view = add_view(model, v.data(), v.size() * sizeof(Vec3), TINYGLTF_TARGET_ARRAY_BUFFER);
-    return add_accessor(model, view, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC3, v.size(), lo, hi);
-}
+std::string errno_text() { return std::strerror(errno); }
 
 }  // namespace
 
+GlbWriter::GlbWriter(const std::filesystem::path& label, const std::filesystem::path& scratch, const Mesh& rest,
+                     float fps)
+    : label_(label), scratch_(scratch), rest_(rest), fps_(fps) {
+    const std::size_t n = rest_.positions.size();
+    if (n == 0 || rest_.indices.empty()) fail(label_, "nothing to write: the mesh has no triangles");
+    if (rest_.indices.size() % 3 != 0) fail(label_, "index count is not a multiple of 3");
+    for (uint32_t i : rest_.indices)
+        if (i >= n) fail(label_, "vertex index " + std::to_string(i) + " out of range");
+    if (!(fps_ > 0 && std::isfinite(fps_))) fail(label_, "fps must be positive");
+    if (rest_.normals.size() != n) compute_normals(rest_);
+    file_ = std::fopen(scratch_.c_str(), "wb");
+    if (!file_) fail(label_, "cannot write: " + errno_text() + " (its scratch file " + scratch_.string() + ")");
+    put(rest_.positions.data(), n * sizeof(Vec3));
+    put(rest_.normals.data(), n * sizeof(Vec3));
+    if (rest_.uvs.size() == 2 * n) {
+        std::vector<float> uv(rest_.uvs);
+        for (std::size_t i = 1; i < uv.size(); i += 2) uv[i] = 1.0f - uv[i];  // glTF v points down
+        put(uv.data(), uv.size() * sizeof(float));
+    }
+    put(rest_.indices.data(), rest_.indices.size() * sizeof(uint32_t));
+    rest_bytes_ = bytes_;
+    frame_ = rest_;
+    delta_.resize(n);
+}
+
+GlbWriter::~GlbWriter() {
+    if (file_) std::fclose(file_);
+    std::error_code ec;
+    if (!scratch_.empty()) std::filesystem::remove(scratch_, ec);
+}
+
+void GlbWriter::put(const void* data, std::size_t bytes) {
+    static_assert(sizeof(Vec3) == 12);
+    if (bytes && std::fwrite(data, 1, bytes, file_) != bytes)
+        fail(label_, "cannot write: " + errno_text() + " (its scratch file " + scratch_.string() + ")");
+    bytes_ += bytes;
+}
+
+void GlbWriter::add_frame(std::span<const Vec3> positions) {
+    const std::size_t n = rest_.positions.size();
+    if (positions.size() != n)
+        fail(label_, "frame " + std::to_string(targets_.size()) + " has " + std::to_string(positions.size()) +
+                         " positions, the mesh " + std::to_string(n));
+    if (targets_.size() >= kMaxFrames)
+        fail(label_, "more than " + std::to_string(kMaxFrames) + " frames (one morph target each)");
+    // Morph targets hold differences from the rest mesh.
+    frame_.positions.assign(positions.begin(), positions.end());
+    compute_normals(frame_);
+    Target t{bytes_, {}, {}};
+    for (std::size_t i = 0; i < n; ++i) delta_[i] = positions[i] - rest_.positions[i];
+    bounds_of(delta_, t.lo, t.hi);
+    put(delta_.data(), n * sizeof(Vec3));
+    for (std::size_t i = 0; i < n; ++i) delta_[i] = frame_.normals[i] - rest_.normals[i];
+    put(delta_.data(), n * sizeof(Vec3));
+    targets_.push_back(t);
+}
+
+void GlbWriter::finish(const std::filesystem::path& path) {
+    using ojson = nlohmann::ordered_json;
+    const std::size_t n = rest_.positions.size(), frames = targets_.size();
+    const bool uvs = rest_.uvs.size() == 2 * n;
+    // The animation: key times, then the weights as a sparse accessor (key f: target f at
+    // 1, the rest 0), one index and one value a key rather than frames x frames floats.
+    const std::size_t times_offset = bytes_;
+    for (std::size_t f = 0; f < frames; ++f) {
+        const float t = float(f) / fps_;
+        put(&t, sizeof t);
+    }
+    const std::size_t sparse_index_offset = bytes_;
+    for (std::size_t f = 0; f < frames; ++f) {
+        const auto k = std::uint32_t(f * frames + f);
+        put(&k, sizeof k);
+    }
+    const std::size_t sparse_value_offset = bytes_;
+    for (std::size_t f = 0; f < frames; ++f) {
+        const float one = 1.0f;
+        put(&one, sizeof one);
+    }
+    if (std::fflush(file_) != 0 || std::ferror(file_))
+        fail(label_, "cannot write: " + errno_text() + " (its scratch file " + scratch_.string() + ")");
+
+    ojson views = ojson::array(), accessors = ojson::array();
+    auto view = [&](std::size_t offset, std::size_t length, int target) {
+        ojson v = {{"buffer", 0}, {"byteOffset", offset}, {"byteLength", length}};
+        if (target) v["target"] = target;
+        views.push_back(std::move(v));
+        return views.size() - 1;
+    };
+    auto accessor = [&](ojson a) {
+        accessors.push_back(std::move(a));
+        return accessors.size() - 1;
+    };
+    std::array<float, 3> lo, hi;
+    bounds_of(rest_.positions, lo, hi);
+    std::size_t offset = 0;
+    ojson attributes;
+    attributes["POSITION"] = accessor({{"bufferView", view(offset, 12 * n, kArrayBuffer)}, {"componentType", kFloat},
+                                       {"count", n}, {"type", "VEC3"}, {"min", bounds_json(lo)}, {"max", bounds_json(hi)}});
+    offset += 12 * n;
+    attributes["NORMAL"] = accessor({{"bufferView", view(offset, 12 * n, kArrayBuffer)}, {"componentType", kFloat},
+                                     {"count", n}, {"type", "VEC3"}});
+    offset += 12 * n;
+    if (uvs) {
+        attributes["TEXCOORD_0"] = accessor({{"bufferView", view(offset, 8 * n, kArrayBuffer)}, {"componentType", kFloat},
+                                             {"count", n}, {"type", "VEC2"}});
+        offset += 8 * n;
+    }
+    const std::size_t indices = accessor({{"bufferView", view(offset, 4 * rest_.indices.size(), kElementArrayBuffer)},
+                                          {"componentType", kUnsignedInt}, {"count", rest_.indices.size()}, {"type", "SCALAR"}});
+    ojson targets = ojson::array();
+    for (const Target& t : targets_) {
+        ojson target;
+        target["POSITION"] = accessor({{"bufferView", view(t.offset, 12 * n, kArrayBuffer)}, {"componentType", kFloat},
+                                       {"count", n}, {"type", "VEC3"}, {"min", bounds_json(t.lo)}, {"max", bounds_json(t.hi)}});
+        target["NORMAL"] = accessor({{"bufferView", view(t.offset + 12 * n, 12 * n, kArrayBuffer)}, {"componentType", kFloat},
+                                     {"count", n}, {"type", "VEC3"}});
+        targets.push_back(std::move(target));
+    }
+    const std::string name = rest_.name.empty() ? "mesh" : rest_.name;
+    ojson primitive = {{"attributes", std::move(attributes)}, {"indices", indices}, {"mode", 4}};
+    if (frames) primitive["targets"] = std::move(targets);
+    ojson mesh = {{"name", name}, {"primitives", ojson::array({std::move(primitive)})}};
+    if (frames) mesh["weights"] = std::vector<double>(frames, 0.0);
+    ojson j = {{"asset", {{"version", "2.0"}, {"generator", "pbdeform"}}},
+               {"scene", 0},
+               {"scenes", ojson::array({{{"nodes", {0}}}})},
+               {"nodes", ojson::array({{{"mesh", 0}, {"name", name}}})}};
+    if (frames) {
+        const std::size_t input = accessor({{"bufferView", view(times_offset, 4 * frames, 0)}, {"componentType", kFloat},
+                                            {"count", frames}, {"type", "SCALAR"},
+                                            {"min", {0.0}}, {"max", {double(float(frames - 1) / fps_)}}});
+        const std::size_t index_view = view(sparse_index_offset, 4 * frames, 0);
+        const std::size_t value_view = view(sparse_value_offset, 4 * frames, 0);
+        const std::size_t output = accessor({{"componentType", kFloat}, {"count", frames * frames}, {"type", "SCALAR"},
+                                             {"sparse", {{"count", frames},
+                                                         {"indices", {{"bufferView", index_view}, {"componentType", kUnsignedInt}}},
+                                                         {"values", {{"bufferView", value_view}}}}}});
+        j["animations"] = ojson::array({{{"name", "simulation"},
+                                         {"samplers", ojson::array({{{"input", input}, {"output", output}, {"interpolation", "LINEAR"}}})},
+                                         {"channels", ojson::array({{{"sampler", 0}, {"target", {{"node", 0}, {"path", "weights"}}}}})}}});
+    }
+    j["meshes"] = ojson::array({std::move(mesh)});
+    j["accessors"] = std::move(accessors);
+    j["bufferViews"] = std::move(views);
+    j["buffers"] = ojson::array({{{"byteLength", bytes_}}});
+    std::string text = j.dump(-1, ' ', false, ojson::error_handler_t::replace);
+    while (text.size() % 4) text += ' ';
+    const std::uint64_t total = 12 + 8 + text.size() + 8 + bytes_;
+    if (total > 0xffffffffull) fail(label_, "the animation would be " + std::to_string(total) + " bytes (a .glb holds at most 4 GiB)");
+
+    std::FILE* out = std::fopen(path.c_str(), "wb");
+    if (!out) fail(path, "cannot write: " + errno_text());
+    bool good = true;
+    int error = 0;  // errno of the first failure
+    auto check = [&](bool ok) {
+        if (!ok && good) error = errno;
+        good = good && ok;
+    };
+    auto write = [&](const void* data, std::size_t size) {
+        if (good) check(std::fwrite(data, 1, size, out) == size);
+    };
+    auto u32 = [&](std::uint64_t v) {
+        const auto x = std::uint32_t(v);
+        write(&x, 4);
+    };
+    write("glTF", 4), u32(2), u32(total);
+    u32(text.size()), write("JSON", 4), write(text.data(), text.size());
+    u32(bytes_), write("BIN\0", 4);
+    // The binary chunk from the scratch file, a block at a time.
+    std::FILE* in = std::freopen(scratch_.c_str(), "rb", file_);
+    file_ = in;
+    if (!in) {
+        std::fclose(out);
+        fail(scratch_, "cannot read back: " + errno_text());
+    }
+    std::vector<char> block(1 << 20);
+    std::size_t copied = 0;
+    while (good && copied < bytes_) {
+        const std::size_t got = std::fread(block.data(), 1, std::min(block.size(), bytes_ - copied), in);
+        if (got == 0) break;
+        write(block.data(), got);
+        copied += got;
+    }
+    if (good && copied != bytes_) {
+        std::fclose(out);
+        fail(scratch_, "cannot read back: " + errno_text());
+    }
+    check(std::fflush(out) == 0);
+    check(std::fclose(out) == 0);
+    if (!good) fail(path, std::string("cannot write: ") + std::strerror(error));
+    std::fclose(file_);
+    file_ = nullptr;
+    std::error_code ec;
+    std::filesystem::remove(scratch_, ec);
+}
+
 void write_glb(const std::filesystem::path& path, const Mesh& rest,
                const std::vector<std::vector<Vec3>>& frame_positions, float fps) {
-    const std::size_t n = rest.positions.size();
-    if (n == 0 || rest.indices.empty()) fail(path, "nothing to write: the mesh has no triangles");
-    for (uint32_t i : rest.indices)
-        if (i >= n) fail(path, "vertex index " + std::to_string(i) + " out of range");
-    for (std::size_t f = 0; f < frame_positions.size(); ++f)
-        if (frame_positions[f].size() != n)
-            fail(path, "frame " + std::to_string(f) + " has " + std::to_string(frame_positions[f].size()) +
-                           " positions, the mesh " + std::to_string(n));
-    if (!frame_positions.empty() && !(fps > 0 && std::isfinite(fps))) fail(path, "fps must be positive");
-
-    Mesh shaded = rest;
-    if (shaded.normals.size() != n) compute_normals(shaded);
-
-    tinygltf::Model model;
-    model.asset.version = "2.0";
-    model.asset.generator = "pbdeform";
-    model.buffers.resize(1);
-
-    tinygltf::Primitive prim;
-    prim.mode = TINYGLTF_MODE_TRIANGLES;
-    prim.attributes["POSITION"] = add_vec3s(model, shaded.positions, true);
-    prim.attributes["NORMAL"] = add_vec3s(model, shaded.normals, false);
-    if (shaded.uvs.size() == 2 * n) {
-        std::vector<float> uv(shaded.uvs);
-        for (std::size_t i = 1; i < uv.size(); i += 2) uv[i] = 1.0f - uv[i];  // glTF v points down
-        const int view = add_view(model, uv.data(), uv.size() * sizeof(float), TINYGLTF_TARGET_ARRAY_BUFFER);
-        prim.attributes["TEXCOORD_0"] = add_accessor(model, view, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC2, n);
-    }
-    const int index_view = add_view(model, shaded.indices.data(), shaded.indices.size() * sizeof(uint32_t),
-                                    TINYGLTF_TARGET_ELEMENT_ARRAY_BUFFER);
-    prim.indices = add_accessor(model, index_view, TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT, TINYGLTF_TYPE_SCALAR,
-                                shaded.indices.size());
-
-    // Morph targets hold differences from the rest mesh.
-    Mesh frame = shaded;
-    std::vector<Vec3> delta(n);
-    for (const auto& positions : frame_positions) {
-        frame.positions = positions;
-        compute_normals(frame);
-        std::map<std::string, int> target;
-        for (std::size_t i = 0; i < n; ++i) delta[i] = positions[i] - shaded.positions[i];
-        target["POSITION"] = add_vec3s(model, delta, true);
-        for (std::size_t i = 0; i < n; ++i) delta[i] = frame.normals[i] - shaded.normals[i];
-        target["NORMAL"] = add_vec3s(model, delta, false);
-        prim.targets.push_back(std::move(target));
-    }
-
-    tinygltf::Mesh gmesh;
-    gmesh.name = rest.name.empty() ? "mesh" : rest.name;
-    gmesh.primitives.push_back(prim);
-    gmesh.weights.assign(frame_positions.size(), 0.0);
-    model.meshes.push_back(gmesh);
-    tinygltf::Node node;
-    node.mesh = 0;
-    node.name = gmesh.name;
-    model.nodes.push_back(node);
-    tinygltf::Scene scene;
-    scene.nodes.push_back(0);
-    model.scenes.push_back(scene);
-    model.defaultScene = 0;
-
-    if (!frame_positions.empty()) {
-        const std::size_t frames = frame_positions.size();
-        std::vector<float> times(frames), weights(frames * frames, 0.0f);
-        for (std::size_t f = 0; f < frames; ++f) {
-            times[f] = float(f) / fps;
-            weights[f * frames + f] = 1.0f;  // key f: target f alone
-        }
-        const int time_view = add_view(model, times.data(), times.size() * sizeof(float), 0);
-        const int weight_view = add_view(model, weights.data(), weights.size() * sizeof(float), 0);
-        tinygltf::AnimationSampler sampler;
-        sampler.input = add_accessor(model, time_view, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_SCALAR, frames,
-                                     {times.front()}, {times.back()});
-        sampler.output = add_accessor(model, weight_view, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_SCALAR,
-                                      weights.size());
-        sampler.interpolation = "LINEAR";
-        tinygltf::AnimationChannel channel;
-        channel.sampler = 0;
-        channel.target_node = 0;
-        channel.target_path = "weights";
-        tinygltf::Animation animation;
-        animation.name = "simulation";
-        animation.samplers.push_back(sampler);
-        animation.channels.push_back(channel);
-        model.animations.push_back(animation);
-    }
-
-    tinygltf::TinyGLTF writer;
-    if (!writer.WriteGltfSceneToFile(&model, path.string(), true, true, false, true))
-        fail(path, "cannot write the file");
+    if (frame_positions.empty() && !(fps > 0)) fps = 1;  // no animation: fps unused
+    const std::filesystem::path scratch = path.string() + ".bin-scratch";
+    GlbWriter writer(path, scratch, rest, fps);
+    for (const auto& f : frame_positions) writer.add_frame(f);
+    writer.finish(path);
 }
 
 }  // namespace pbdeform
