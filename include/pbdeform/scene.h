@@ -56,6 +56,11 @@ struct Scene {
     std::vector<std::optional<MeshCageDesc>> mesh_cages;   // parallel to bodies
     std::vector<std::optional<MaterialReport>> materials;  // parallel to bodies: what "material" chose
     std::vector<SceneCollider> colliders;
+    // FNV-1a of what decides a run from this scene: the JSON as parsed (without "duration",
+    // "solver/threads" and "_" comments, whose changes leave a run's results as they are),
+    // every body's particles, masses, links and tets, and every mesh collider's triangles.
+    // The command stores it beside a snapshot and refuses one of another scene.
+    std::uint64_t settings_hash = 0;
 };
 
 // Either a scene or, when anything is wrong, every problem found, one line each:
@@ -70,9 +75,21 @@ struct SceneResult {
 // scenes from players lowers it to bound the memory and time a scene can ask for.
 struct SceneLimits {
     std::int64_t max_particles = std::int64_t(1) << 24;  // per lattice, per body and in all
+    // solver substeps x iterations: the World schedules every sweep of a frame ahead
+    // (memory grows with the product; 10000 x 1000 asked for gigabytes).
+    std::int64_t max_sweeps = 100000;
+    // The scene file itself (load_scene), refused before it is read.
+    std::uintmax_t max_file_bytes = std::uintmax_t(1) << 30;
+    // Where the mesh files a scene names, and the buffers and images a glTF of them names,
+    // may be (symlinks followed; data: URIs always allowed): empty (the default) anywhere.
+    // The command passes the scene's folder and its --allow-outside paths.
+    std::vector<std::filesystem::path> read_roots;
+    std::string outside_hint;  // appended to the message that refuses a file outside them
 };
 
-SceneResult load_scene(const std::filesystem::path& file);
+// Reads and parses a scene file; a file that is not a regular file (a FIFO, a device, a
+// folder) or is larger than limits.max_file_bytes is refused before it is read.
+SceneResult load_scene(const std::filesystem::path& file, const SceneLimits& limits = {});
 // file_label names the source in errors; base_dir resolves relative paths inside the scene.
 SceneResult parse_scene(std::string_view json_text, const std::string& file_label,
                         const std::filesystem::path& base_dir = {}, const SceneLimits& limits = {});

@@ -55,20 +55,45 @@ struct Keys {
 
 // A problem is one line: control characters (from keys, strings or the file name) are
 // written as escapes, so a key with a newline in it cannot split a line.
+// Bytes that are not UTF-8 (a file name, or what the JSON parser last read) are written
+// as \xNN, so a message is always valid UTF-8 and a terminal shows what was there.
 std::string one_line(const std::string& s) {
     std::string out;
     out.reserve(s.size());
-    for (unsigned char c : s) {
+    // The length of the well-formed UTF-8 sequence at i (RFC 3629: no overlong forms, no
+    // surrogates, nothing past U+10FFFF), 0 when there is none.
+    const auto sequence = [&](std::size_t i) -> std::size_t {
+        const auto b = [&](std::size_t k) { return static_cast<unsigned char>(s[k]); };
+        const unsigned char c = b(i);
+        std::size_t n = c >= 0xc2 && c <= 0xdf ? 2 : c >= 0xe0 && c <= 0xef ? 3 : c >= 0xf0 && c <= 0xf4 ? 4 : 0;
+        if (n == 0 || i + n > s.size()) return 0;
+        for (std::size_t k = 1; k < n; ++k)
+            if ((b(i + k) & 0xc0) != 0x80) return 0;
+        const unsigned char c1 = b(i + 1);
+        if ((c == 0xe0 && c1 < 0xa0) || (c == 0xed && c1 > 0x9f) || (c == 0xf0 && c1 < 0x90) || (c == 0xf4 && c1 > 0x8f))
+            return 0;
+        return n;
+    };
+    for (std::size_t i = 0; i < s.size();) {
+        const unsigned char c = static_cast<unsigned char>(s[i]);
+        char hex[8];
         if (c == '\n') out += "\\n";
         else if (c == '\r') out += "\\r";
         else if (c == '\t') out += "\\t";
         else if (c < 0x20 || c == 0x7f) {
-            char hex[8];
             std::snprintf(hex, sizeof hex, "\\u%04x", unsigned(c));
             out += hex;
-        } else {
+        } else if (c < 0x80) {
             out += char(c);
+        } else if (const std::size_t n = sequence(i)) {
+            out.append(s, i, n);
+            i += n;
+            continue;
+        } else {
+            std::snprintf(hex, sizeof hex, "\\x%02x", unsigned(c));
+            out += hex;
         }
+        ++i;
     }
     return out;
 }
@@ -910,14 +935,14 @@ void read_collider(Reader& r, const json& v, const std::string& ptr, const std::
     if (c.type != "plane") read_motion(r, v, ptr, c.settings);
 }
 
-std::string syntax_error(const std::string& file, const std::string_view text, const json::exception& e) {
-    std::string msg = e.what();
+// `what` is the parser's message; byte where it stopped (the end of the token it could not
+// take: the 1e400 that overflows is reported on its own line).
+std::string syntax_error(const std::string& file, const std::string_view text, std::size_t byte, const std::string& what) {
+    std::string msg = what;
     // Drop nlohmann's "[json.exception.parse_error.101] parse error at line L, column C: ".
     if (auto p = msg.find("] "); p != std::string::npos) msg = msg.substr(p + 2);
     if (auto p = msg.find("column "); p != std::string::npos)
         if (auto q = msg.find(": ", p); q != std::string::npos) msg = msg.substr(q + 2);
-    std::size_t byte = 0;
-    if (auto* pe = dynamic_cast<const json::parse_error*>(&e)) byte = pe->byte;
     std::size_t line = 1, col = 1;
     for (std::size_t i = 0; i + 1 < byte && i < text.size(); ++i) {
         if (text[i] == '\n') ++line, col = 1;
@@ -931,13 +956,96 @@ std::string syntax_error(const std::string& file, const std::string_view text, c
 SceneResult parse_scene(std::string_view text, const std::string& file, const std::filesystem::path& base_dir,
                         const SceneLimits& limits) {
     SceneResult result;
-    json root;
+    // The document through nlohmann's SAX interface, built here: a key given twice in one
+    // object is an error at its pointer (json::parse kept the last silently), and a parse
+    // error keeps its position (a number that overflows, 1e400, came without one).
+    struct Builder {
+        json root;
+        std::vector<json*> stack;
+        std::vector<std::string> pointers;  // of each open container
+        std::string pending_key;
+        std::vector<std::string> duplicates;
+        std::size_t error_byte = 0;
+        std::string error;
+
+        bool value(json v) {
+            if (stack.empty()) {
+                root = std::move(v);
+                return true;
+            }
+            json& top = *stack.back();
+            if (top.is_array()) {
+                top.push_back(std::move(v));
+            } else {
+                if (top.contains(pending_key)) duplicates.push_back(pointers.back() + "/" + escape_pointer_token(pending_key));
+                top[pending_key] = std::move(v);
+            }
+            return true;
+        }
+        bool open(json v) {
+            std::string ptr;
+            json* at = nullptr;
+            if (stack.empty()) {
+                root = std::move(v);
+                at = &root;
+            } else if (json& top = *stack.back(); top.is_array()) {
+                ptr = pointers.back() + "/" + std::to_string(top.size());
+                top.push_back(std::move(v));
+                at = &top.back();
+            } else {
+                ptr = pointers.back() + "/" + escape_pointer_token(pending_key);
+                if (top.contains(pending_key)) duplicates.push_back(ptr);
+                top[pending_key] = std::move(v);
+                at = &top[pending_key];
+            }
+            stack.push_back(at);
+            pointers.push_back(std::move(ptr));
+            return true;
+        }
+        bool close() {
+            stack.pop_back();
+            pointers.pop_back();
+            return true;
+        }
+        bool null() { return value(nullptr); }
+        bool boolean(bool v) { return value(v); }
+        bool number_integer(json::number_integer_t v) { return value(v); }
+        bool number_unsigned(json::number_unsigned_t v) { return value(v); }
+        bool number_float(json::number_float_t v, const json::string_t&) { return value(v); }
+        bool string(json::string_t& v) { return value(std::move(v)); }
+        bool binary(json::binary_t& v) { return value(json::binary(std::move(v))); }
+        bool start_object(std::size_t) { return open(json::object()); }
+        bool key(json::string_t& k) {
+            pending_key = std::move(k);
+            return true;
+        }
+        bool end_object() { return close(); }
+        bool start_array(std::size_t) { return open(json::array()); }
+        bool end_array() { return close(); }
+        bool parse_error(std::size_t position, const std::string&, const nlohmann::detail::exception& e) {
+            error_byte = position;
+            error = e.what();
+            return false;
+        }
+    };
+    Builder doc;
+    bool parsed = false;
     try {
-        root = json::parse(text.begin(), text.end());
+        parsed = json::sax_parse(text.begin(), text.end(), &doc);
     } catch (const json::exception& e) {
-        result.errors.push_back(one_line(syntax_error(file, text, e)));
+        doc.error = e.what();
+    }
+    if (!parsed) {
+        result.errors.push_back(one_line(syntax_error(file, text, doc.error_byte, doc.error.empty() ? "unreadable" : doc.error)));
         return result;
     }
+    for (const std::string& ptr : doc.duplicates)
+        result.errors.push_back(one_line(file + ": " + ptr + ": duplicate key: a key may appear once in an object"));
+    if (!result.errors.empty()) return result;
+    json root = std::move(doc.root);
+    // Mesh files (and their glTF buffers) only from where the caller allows.
+    std::optional<ScopedMeshReadPolicy> read_policy;
+    if (!limits.read_roots.empty()) read_policy.emplace(MeshReadPolicy{limits.read_roots, MeshReadPolicy{}.max_file_bytes, limits.outside_hint});
     Reader r(file, result.errors, limits.max_particles);
     Scene scene;
     scene.file = base_dir;
@@ -950,7 +1058,14 @@ SceneResult parse_scene(std::string_view text, const std::string& file, const st
         if (auto d = r.number(x, p, "a duration in seconds >= 0 (at most 1e6)", [](double x_) { return x_ >= 0 && x_ <= 1e6; }))
             scene.duration = *d;
     });
-    r.optional(root, "", "solver", [&](const json& x, const std::string& p) { read_solver(r, x, p, scene.solver); });
+    r.optional(root, "", "solver", [&](const json& x, const std::string& p) {
+        read_solver(r, x, p, scene.solver);
+        const std::int64_t sweeps = std::int64_t(scene.solver.substeps) * scene.solver.iterations;
+        if (sweeps > limits.max_sweeps)
+            r.error(p, "expected substeps x iterations of at most " + std::to_string(limits.max_sweeps) + ", found " +
+                           std::to_string(scene.solver.substeps) + " x " + std::to_string(scene.solver.iterations) + " = " +
+                           std::to_string(sweeps) + " (each frame schedules every sweep ahead)");
+    });
     r.optional(root, "", "bodies", [&](const json& x, const std::string& p) {
         if (!x.is_array()) return r.error(p, "expected an array of bodies, found " + describe(x));
         std::int64_t total = 0;
@@ -980,25 +1095,94 @@ SceneResult parse_scene(std::string_view text, const std::string& file, const st
             scene.colliders.push_back(std::move(c));
         }
     });
-    if (result.errors.empty()) result.scene = std::move(scene);
+    if (!result.errors.empty()) return result;
+    // The settings hash: the document without what leaves a run's results alone, then the
+    // particles and triangles the files it names gave.
+    std::uint64_t hash = 0xcbf29ce484222325ull;
+    const auto mix = [&](const void* data, std::size_t bytes) {
+        const auto* p = static_cast<const unsigned char*>(data);
+        for (std::size_t i = 0; i < bytes; ++i) hash = (hash ^ p[i]) * 0x100000001b3ull;
+    };
+    const auto mix_vec = [&](const auto& v) {
+        const std::uint64_t n = v.size();
+        mix(&n, sizeof n);
+        if (n) mix(v.data(), v.size() * sizeof(v[0]));
+    };
+    {
+        json normal = root;
+        normal.erase("duration");
+        if (auto it = normal.find("solver"); it != normal.end() && it->is_object()) {
+            it->erase("threads");
+            if (it->empty()) normal.erase("solver");
+        }
+        std::vector<json*> todo{&normal};
+        while (!todo.empty()) {
+            json* j = todo.back();
+            todo.pop_back();
+            if (j->is_object()) {
+                for (auto it = j->begin(); it != j->end();) {
+                    if (!it.key().empty() && it.key()[0] == '_') it = j->erase(it);
+                    else todo.push_back(&*it), ++it;
+                }
+            } else if (j->is_array()) {
+                for (auto& e : *j) todo.push_back(&e);
+            }
+        }
+        const std::string text_normal = normal.dump();
+        mix(text_normal.data(), text_normal.size());
+    }
+    for (const BodySettings& b : scene.bodies) {
+        mix_vec(b.cage.positions);
+        mix_vec(b.cage.masses);
+        mix_vec(b.cage.links);
+        mix_vec(b.cage.tets);
+    }
+    for (const SceneCollider& c : scene.colliders)
+        if (const auto* m = std::get_if<TriangleMesh>(&c.settings.shape)) {
+            mix_vec(m->positions);
+            mix_vec(m->indices);
+        }
+    scene.settings_hash = hash;
+    result.scene = std::move(scene);
     return result;
 }
 
-SceneResult load_scene(const std::filesystem::path& file) {
+SceneResult load_scene(const std::filesystem::path& file, const SceneLimits& limits) {
+    SceneResult r;
+    const std::string name = file.string();
+    // Checked before it is opened: a FIFO blocked the open, /dev/zero read 4 GB first.
+    std::error_code ec;
+    const auto st = std::filesystem::status(file, ec);
+    if (ec || !std::filesystem::exists(st)) {
+        r.errors.push_back(one_line(name + ": cannot open the file" + (ec ? ": " + ec.message() : std::string(": no such file"))));
+        return r;
+    }
+    if (std::filesystem::is_directory(st)) {
+        r.errors.push_back(one_line(name + ": cannot open the file: expected a scene file, found a directory"));
+        return r;
+    }
+    if (!std::filesystem::is_regular_file(st)) {
+        r.errors.push_back(one_line(name + ": cannot open the file: expected a regular file, found a FIFO, socket or device"));
+        return r;
+    }
+    const std::uintmax_t size = std::filesystem::file_size(file, ec);
+    if (!ec && size > limits.max_file_bytes) {
+        r.errors.push_back(one_line(name + ": expected a scene file of at most " + std::to_string(limits.max_file_bytes) +
+                                    " bytes, found " + std::to_string(size)));
+        return r;
+    }
     std::ifstream in(file, std::ios::binary);
     if (!in) {
-        SceneResult r;
-        r.errors.push_back(file.string() + ": cannot open the file");
+        r.errors.push_back(one_line(name + ": cannot open the file"));
         return r;
     }
-    std::stringstream ss;
-    ss << in.rdbuf();
-    if (in.bad()) {
-        SceneResult r;
-        r.errors.push_back(file.string() + ": cannot read the file");
+    std::string text(ec ? 0 : static_cast<std::size_t>(size), '\0');
+    in.read(text.data(), std::streamsize(text.size()));
+    if (in.bad() || std::size_t(in.gcount()) != text.size()) {
+        r.errors.push_back(one_line(name + ": cannot read the file"));
         return r;
     }
-    SceneResult r = parse_scene(ss.str(), file.string(), file.parent_path());
+    r = parse_scene(text, name, file.parent_path(), limits);
     if (r.scene) r.scene->file = file;
     return r;
 }
