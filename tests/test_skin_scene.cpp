@@ -314,7 +314,10 @@ TEST_F(SkinCli, UnskinnedBodiesKeepParticlesBesideSkinnedOnes) {
         { "name": "block", "lattice": { "min": [2, 0, 0], "max": [2.1, 0.1, 0.1], "spacing": 0.1 },
           "links": { "neighbourhood": 6 } } ] })";
     const fs::path out = dir_ / "out";
-    ASSERT_EQ(run_cli("run " + scene.string() + " --out " + out.string() + " --obj-every 3 --quiet"), 0);
+    // The meshes are the examples', outside the scene's folder: allowed by name.
+    ASSERT_EQ(run_cli("run " + scene.string() + " --out " + out.string() + " --obj-every 3 --quiet --allow-outside " +
+                      (kExamples / "meshes").string()),
+              0);
     const std::size_t nv = load_mesh(kExamples / "meshes/torus.obj").positions.size();
     std::ifstream obj(out / "frames" / "00006.obj");
     ASSERT_TRUE(obj);

@@ -48,6 +48,11 @@ std::vector<std::string> split_csv(const std::string& line) {
 // Every row must have a number in every column: a short or garbled row is an error with
 // its line number, not a silent gap in the chart.
 bool read_table(const fs::path& file, Table& t, std::string& error) {
+    std::error_code ec;
+    if (fs::exists(file, ec) && !fs::is_regular_file(file, ec)) {  // a FIFO would block the open
+        error = file.string() + ": expected a file, found a directory, FIFO or device";
+        return false;
+    }
     std::ifstream in(file);
     if (!in) {
         error = file.string() + ": cannot read (run `pbdeform run SCENE --out DIR` first)";
@@ -122,11 +127,15 @@ void draw_panel(Image& img, int x0, int y0, int x1, int y1, const std::vector<do
     }
     const auto& y = *p.y;
     double tmin = t.front(), tmax = t.back();
-    if (!(tmax > tmin)) tmax = tmin + 1;
+    if (!std::isfinite(tmin) || !std::isfinite(tmax)) {
+        image::draw_text(img, x0 + 10, (y0 + y1) / 2, "no finite times", text);
+        return;
+    }
+    if (!(tmax > tmin)) tmax = tmin + std::max(1.0, std::fabs(tmin) * 1e-3);  // +1 is nothing at 1e17
     double ymin = 0, ymax = 0;
     for (double v : y)
         if (std::isfinite(v)) ymin = std::min(ymin, v), ymax = std::max(ymax, v);
-    if (!(ymax > ymin)) ymax = ymin + 1;
+    if (!(ymax > ymin)) ymax = ymin + std::max(1.0, std::fabs(ymin) * 1e-3);
     const double ystep = nice_step(ymax - ymin, 5);
     ymin = std::floor(ymin / ystep) * ystep;
     ymax = std::ceil(ymax / ystep) * ystep;
@@ -135,14 +144,25 @@ void draw_panel(Image& img, int x0, int y0, int x1, int y1, const std::vector<do
     auto px = [&](double v) { return float(x0) + float((v - tmin) / (tmax - tmin)) * float(x1 - x0); };
     auto py = [&](double v) { return float(y1) - float((v - ymin) / (ymax - ymin)) * float(y1 - y0); };
 
-    for (double v = ymin; v <= ymax + 0.5 * ystep; v += ystep) {
+    // Ticks by count, not by adding the step until past the end: at t = 1e17 a step of 0.1
+    // added nothing and the loop never ended.
+    const auto ticks = [](double first, double last, double step) {
+        const double n = std::floor((last - first) / step + 1e-9) + 1;
+        return n >= 1 && n <= 200 ? int(n) : n > 200 ? 200 : 0;
+    };
+    const int yticks = ticks(ymin, ymax + 0.5 * ystep - 1e-9 * ystep, ystep);
+    for (int k = 0; k < yticks; ++k) {
+        const double v = ymin + k * ystep;
         float yy = py(v);
         image::draw_line(img, float(x0), yy, float(x1), yy, grid);
         image::draw_line(img, float(x0) - 6, yy, float(x0), yy, axis);
         std::string l = tick_label(v, ystep);
         image::draw_text(img, x0 - 10 - image::text_width(l), int(yy) - image::text_height() / 2, l, text);
     }
-    for (double v = std::ceil(tmin / xstep) * xstep; v <= tmax + 1e-9; v += xstep) {
+    const double xfirst = std::ceil(tmin / xstep) * xstep;
+    const int xticks = ticks(xfirst, tmax + 1e-9, xstep);
+    for (int k = 0; k < xticks; ++k) {
+        const double v = xfirst + k * xstep;
         float xx = px(v);
         image::draw_line(img, xx, float(y0), xx, float(y1), grid);
         image::draw_line(img, xx, float(y1), xx, float(y1) + 6, axis);
