@@ -42,6 +42,8 @@ struct MeshCageReport {
     std::size_t links = 0;
     std::size_t flipped_faces = 0;     // triangles turned to agree with their neighbours
     std::size_t open_edges = 0;        // edges with one triangle: holes or cracks
+    std::size_t covered = 0;           // particles `cover` added around the surface
+    std::size_t thin_cells = 0;        // cells `cover` kept with no inside corner: parts thinner than the spacing
 };
 
 struct MeshCage {

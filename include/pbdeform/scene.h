@@ -97,4 +97,11 @@ SceneResult parse_scene(std::string_view json_text, const std::string& file_labe
 // Builds the World a scene describes (bodies and colliders in scene order).
 World make_world(const Scene& scene);
 
+// How well each body's cage covers its meshes, one line each, and warnings (lines that start
+// with "warning: "): particles, the largest distance from a render vertex to its nearest bound
+// particle against the spacing, particles added to cover parts thinner than the spacing, and a
+// suggested spacing where it is too coarse (a vertex over a spacing from every particle) or too
+// fine (beyond 200k particles). skins: parallel to the bodies, nullptr where a body has none.
+std::vector<std::string> coverage_report(const Scene& scene, const World& world, const std::vector<const Skin*>& skins);
+
 }  // namespace pbdeform::io

@@ -106,6 +106,20 @@ struct ShapeMatchingSettings {
     float cluster_size = 0;  // m; 0: the whole body
     float frequency = 0;     // rad/s; 0: use stiffness
     bool fitted = false;
+    // With fitted clusters: a second, coarse level of fitted clusters of this size (m; 0: none)
+    // pulling at coarse_frequency (rad/s; 0: frequency), elastic, whose rest shape follows the fine
+    // level's plastic flow. Fine clusters resolve dents; coarse ones carry the body's weight
+    // (a modulus grows with the square of the cluster size at the same pull).
+    float coarse_size = 0;
+    float coarse_frequency = 0;
+    // With a frequency: the damping ratio of the pull (1: critical), which damps the motion of
+    // the particles relative to their goals only, never the body's rigid motion.
+    float damping_ratio = 0;
+    // Plasticity measured and flowing member by member: the strain is the members' rms offset
+    // from the cluster's fit over their rms rest offset, and past yield each member's rest offset
+    // moves toward its place in the fit, so the rest shape can take any dent, not only the
+    // cluster's affine stretch; `max` bounds the rms plastic offset the same way.
+    bool free_plastic = false;
     LinkPlasticity plastic;
 };
 

@@ -350,8 +350,13 @@ MeshCage from_mesh(const Mesh& mesh, float spacing, int neighbourhood, bool tets
                 for (int ix = 0; ix + 1 < nx; ++ix) {
                     const D3 q{start[0] + (ix + 0.5) * s, start[1] + (iy + 0.5) * s, start[2] + (iz + 0.5) * s};
                     if (!tree.near(q, half_diagonal2) && tree.winding(q) < 0.5) continue;
-                    for (int k = 0; k < 8; ++k)
-                        keep[std::size_t(ix + (k & 1)) + std::size_t(nx) * (std::size_t(iy + ((k >> 1) & 1)) + std::size_t(ny) * std::size_t(iz + (k >> 2)))] = 1;
+                    bool any_inside = false;
+                    for (int k = 0; k < 8; ++k) {
+                        const std::size_t g = std::size_t(ix + (k & 1)) + std::size_t(nx) * (std::size_t(iy + ((k >> 1) & 1)) + std::size_t(ny) * std::size_t(iz + (k >> 2)));
+                        keep[g] = 1;
+                        any_inside = any_inside || slot[g] >= 0;
+                    }
+                    if (!any_inside) ++report.thin_cells;
                 }
         c.positions.clear();
         for (int iz = 0; iz < nz; ++iz)
@@ -362,6 +367,7 @@ MeshCage from_mesh(const Mesh& mesh, float spacing, int neighbourhood, bool tets
                         slot[g] = -1;
                         continue;
                     }
+                    if (slot[g] < 0) ++report.covered;
                     slot[g] = std::int32_t(c.positions.size());
                     c.positions.push_back({float(start[0] + ix * s), float(start[1] + iy * s), float(start[2] + iz * s)});
                 }

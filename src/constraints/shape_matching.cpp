@@ -10,7 +10,9 @@ namespace pbdeform::constraints {
 
 namespace {
 
-constexpr int kRotationIterations = 8;  // warm-started: a few suffice (DESIGN.md, rotation extraction)
+constexpr int kRotationIterations = 4;  // warm-started from the last substep: a few suffice (docs/design.md, rotation extraction)
+// After the substep's projection the rotation was fitted moments ago: one warm step refines it.
+constexpr int kRefitIterations = 2;
 
 Mat3 inverse(const Mat3& m, float& det) {
     det = determinant(m);
@@ -79,7 +81,7 @@ void shape_matching_rest(ShapeMatchArrays& s, std::size_t c) {
     s.aqq_inv[c] = std::fabs(det) > 1e-6f * scale * scale * scale ? inv : Mat3::zero();
 }
 
-void project_shape_matching(P4* x, ShapeMatchArrays& s, float h, int passes) {
+void project_shape_matching(P4* x, ShapeMatchArrays& s, float h, int passes, bool first_pass) {
     for (std::uint32_t i : s.particle) s.gx[i] = s.gy[i] = s.gz[i] = 0;
     for (std::size_t c = 0; c < s.clusters(); ++c) {
         double centre[3];
@@ -105,13 +107,79 @@ void project_shape_matching(P4* x, ShapeMatchArrays& s, float h, int passes) {
         if (passes > 1 && f < 1) f = 1 - std::pow(1 - f, 1.0 / passes);
         const std::uint32_t i = s.particle[k];
         p.x += f * (s.gx[i] - p.x), p.y += f * (s.gy[i] - p.y), p.z += f * (s.gz[i] - p.z);
+        if (!first_pass || !(s.damping[k] > 0)) continue;
+        // Damping of the motion relative to the goal: the offset from it resists changing, by
+        // 1 - exp(-2 zeta omega h) of its change a substep (zeta 1: critical), the same decay per
+        // second at any h.
+        if (s.damping_h != h) {
+            for (std::size_t j = 0; j < s.damping.size(); ++j)
+                s.damping_z[j] = float(1 - std::exp(-2.0 * s.damping[j] * std::sqrt(double(s.omega2[j])) * h));
+            s.damping_h = h;
+        }
+        const double z = s.damping_z[k];
+        const Vec3 d{float(s.gx[i] - p.x), float(s.gy[i] - p.y), float(s.gz[i] - p.z)};
+        const Vec3 change = d - s.offset[k];
+        p.x += z * change.x, p.y += z * change.y, p.z += z * change.z;
+        s.offset[k] = {float(s.gx[i] - p.x), float(s.gy[i] - p.y), float(s.gz[i] - p.z)};
     }
 }
 
-void shape_matching_plasticity(const P4* x, ShapeMatchArrays& s, float h) {
+// Free flow: the strain is the members' rms offset from the cluster's fit over their rms rest
+// offset (any dent shape, not only the fit's affine part); past yield, every member's rest offset
+// moves toward where the fit finds it, by the excess, then the offsets are re-centred (their
+// weighted mean back to 0, the rest centre moved by it) so the goals keep the cluster's momentum.
+bool free_plastic_flow(const P4* x, ShapeMatchArrays& s, std::size_t c, float h) {
+    double centre[3];
+    Mat3 apq;
+    fit(x, s, c, centre, apq);
+    extract_rotation(apq, s.rot[c], kRefitIterations);
+    const Quat back = conjugate(s.rot[c]);
+    double dev2 = 0, q2 = 0, sw = 0;
+    for (std::uint32_t k = s.begin[c]; k < s.begin[c + 1]; ++k) {
+        const P4& p = x[s.member[k]];
+        const Vec3 local = rotate(back, Vec3{float(p.x - centre[0]), float(p.y - centre[1]), float(p.z - centre[2])});
+        const Vec3 d = local - s.q[k];
+        const double w = s.weight[k];
+        dev2 += w * dot(d, d), q2 += w * dot(s.q[k], s.q[k]), sw += w;
+    }
+    if (!(q2 > 0)) return false;
+    const double e = std::sqrt(dev2 / q2), y = s.yield[c];
+    if (!(e > y)) return false;
+    const float rate = s.creep_rate[c];
+    const float flow = float((1 - y / e) * (rate > 0 ? 1 - std::exp(-double(rate) * h) : 1.0));
+    Vec3 mean{0, 0, 0};
+    for (std::uint32_t k = s.begin[c]; k < s.begin[c + 1]; ++k) {
+        const P4& p = x[s.member[k]];
+        const Vec3 local = rotate(back, Vec3{float(p.x - centre[0]), float(p.y - centre[1]), float(p.z - centre[2])});
+        s.q[k] = s.q[k] + flow * (local - s.q[k]);
+        mean = mean + (s.weight[k] / float(sw)) * s.q[k];
+    }
+    double plastic2 = 0, rest2 = 0;
+    for (std::uint32_t k = s.begin[c]; k < s.begin[c + 1]; ++k) {
+        s.q[k] = s.q[k] - mean;
+        const Vec3 d = s.q[k] - s.q0[k];
+        plastic2 += s.weight[k] * dot(d, d), rest2 += s.weight[k] * dot(s.q0[k], s.q0[k]);
+    }
+    s.rest_centre[c] = s.rest_centre[c] + mean;
+    // The plastic strain (rms offset from the original rest shape) never passes max.
+    const double total = std::sqrt(plastic2 / rest2), mx = s.max_plastic[c];
+    if (total > mx) {
+        const float keep = float(mx / total);
+        for (std::uint32_t k = s.begin[c]; k < s.begin[c + 1]; ++k) s.q[k] = s.q0[k] + keep * (s.q[k] - s.q0[k]);
+    }
+    return true;
+}
+
+void shape_matching_plasticity(const P4* x, ShapeMatchArrays& s, float h, std::vector<std::uint32_t>* flowed) {
+    if (flowed) flowed->clear();
     for (std::size_t c = 0; c < s.clusters(); ++c) {
         const float y = s.yield[c];
-        if (!std::isfinite(y) || s.aqq_inv[c].m[0][0] == 0) continue;
+        if (!std::isfinite(y)) continue;
+        if (!s.free_flow.empty() && s.free_flow[c]) {
+            if (free_plastic_flow(x, s, c, h) && flowed) flowed->push_back(std::uint32_t(c));
+            continue;
+        }
+        if (s.aqq_inv[c].m[0][0] == 0) continue;
         double centre[3];
         Mat3 apq;
         fit(x, s, c, centre, apq);
@@ -136,6 +204,7 @@ void shape_matching_plasticity(const P4* x, ShapeMatchArrays& s, float h) {
                 for (float& v : row) v *= mx / n;
         s.sp[c] = sp;
         shape_matching_rest(s, c);
+        if (flowed) flowed->push_back(std::uint32_t(c));
     }
 }
 

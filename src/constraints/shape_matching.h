@@ -23,14 +23,20 @@ struct ShapeMatchArrays {
     std::vector<float> share;           // 1 / (number of clusters holding i)
     std::vector<Vec3> q0, q;            // rest offset from the cluster's rest centre: original, now
     // Per cluster.
+    std::vector<Vec3> rest_centre;      // the members' weighted centre at rest
     std::vector<Quat> rot;              // the last fit's rotation (warm start)
     std::vector<Mat3> aqq_inv;          // (sum w q q^T)^-1; zero when the cluster is flat
     std::vector<Mat3> sp;               // plastic strain S_p
     std::vector<float> yield, max_plastic, creep_rate;  // yield +inf: elastic
+    std::vector<std::uint8_t> free_flow;  // 1: the rest offsets flow member by member (empty: none)
     // Particles that some cluster holds, once each, with their pull omega^2 (1/s^2; +inf rigid).
     std::vector<std::uint32_t> particle;
     std::vector<float> omega2;
     std::vector<std::uint8_t> exact;  // 1: pull min(1, omega^2 h^2) (a frequency), 0: implicit
+    std::vector<float> damping;       // damping ratio of the pull (exact only; 0: none)
+    std::vector<Vec3> offset;         // goal - position after the last substep's first pass (state)
+    std::vector<float> damping_z;     // derived: the damping's share a substep of length damping_h
+    float damping_h = -1;
     // Scratch per world particle: the averaged goal.
     std::vector<double> gx, gy, gz;
 
@@ -46,9 +52,11 @@ void shape_matching_rest(ShapeMatchArrays& s, std::size_t cluster);
 
 // One projection of every cluster, substep length h, one of `passes` in the substep: each pass
 // pulls 1 - (1 - f)^(1 / passes) of the way, so the substep pulls f whatever the iterations.
-void project_shape_matching(P4* x, ShapeMatchArrays& s, float h, int passes = 1);
+// The first pass of a substep also damps the motion relative to the goal (ShapeMatchArrays::damping).
+void project_shape_matching(P4* x, ShapeMatchArrays& s, float h, int passes = 1, bool first_pass = true);
 
-// After a substep's projection: plastic flow of the clusters' rest shapes.
-void shape_matching_plasticity(const P4* x, ShapeMatchArrays& s, float h);
+// After a substep's projection: plastic flow of the clusters' rest shapes; the clusters that
+// flowed are listed in `flowed` (cleared first; reserved by the caller) when it is given.
+void shape_matching_plasticity(const P4* x, ShapeMatchArrays& s, float h, std::vector<std::uint32_t>* flowed = nullptr);
 
 }  // namespace pbdeform::constraints

@@ -78,6 +78,10 @@ void MaterialState::validate(const BodySettings& b) {
         if (!(s.stiffness >= 0 && s.stiffness <= 1)) fail(b, "shape matching stiffness must be in [0, 1]");
         if (!(s.cluster_size >= 0) || !std::isfinite(s.cluster_size)) fail(b, "shape matching cluster size must be >= 0");
         if (!(s.frequency >= 0) || !std::isfinite(s.frequency)) fail(b, "shape matching frequency must be a finite number >= 0");
+        if (!(s.coarse_size >= 0) || !std::isfinite(s.coarse_size) || !(s.coarse_frequency >= 0) || !std::isfinite(s.coarse_frequency))
+            fail(b, "shape matching coarse size and frequency must be finite numbers >= 0");
+        if (s.coarse_size > 0 && !s.fitted) fail(b, "a coarse shape-matching level needs fitted clusters");
+        if (!(s.damping_ratio >= 0) || !std::isfinite(s.damping_ratio)) fail(b, "shape matching damping ratio must be a finite number >= 0");
         if (s.fitted && !(s.cluster_size > 0)) fail(b, "fitted shape matching clusters need a cluster size > 0");
         if (!plastic_ok(s.plastic)) fail(b, "shape matching plasticity needs yield > 0, max >= 0 and creep >= 0");
         if (s.cluster_size > 0 && n > 0) {
@@ -149,11 +153,29 @@ void MaterialState::add_body(const BodySettings& b, std::uint32_t first, const s
         // Too few particles to fit a rotation to: dropped.
         std::erase_if(clusters, [](const auto& c) { return c.size() < 4; });
     }
+    const bool exact = s.frequency > 0;
+    const float omega2 = exact ? s.frequency * s.frequency : constraints::shape_matching_omega2(s.stiffness);
+    append_clusters(sm, clusters, b, first, masses, omega2, exact, s.damping_ratio, s.plastic, s.free_plastic, world_particles);
+    if (s.coarse_size > 0 && s.fitted) {
+        const auto coarse = constraints::fitted_clusters(b.cage.positions, b.cage.links, s.coarse_size);
+        const float w = s.coarse_frequency > 0 ? s.coarse_frequency : s.frequency;
+        append_clusters(sm_coarse, coarse, b, first, masses, w * w, true, s.damping_ratio, {}, false, world_particles);
+    }
+    plastic_rest.resize(world_particles);
+    for (std::uint32_t i = 0; i < n; ++i) plastic_rest[first + i] = b.cage.positions[i];
+    index_members();
+}
+
+// Clusters of one body into `out`: each member weighs its mass over its cluster count there, so
+// the average of the goals conserves momentum.
+void MaterialState::append_clusters(constraints::ShapeMatchArrays& out, const std::vector<std::vector<std::uint32_t>>& clusters,
+                                    const BodySettings& b, std::uint32_t first, const std::vector<float>& masses, float omega2,
+                                    bool exact, float damping, const LinkPlasticity& plastic, bool free_flow,
+                                    std::size_t world_particles) {
+    const std::size_t n = b.cage.positions.size();
     std::vector<std::uint32_t> count(n, 0);
     for (const auto& c : clusters)
         for (auto i : c) ++count[i];
-    const bool exact = s.frequency > 0;
-    const float omega2 = exact ? s.frequency * s.frequency : constraints::shape_matching_omega2(s.stiffness);
     const float inf = std::numeric_limits<float>::infinity();
     for (const auto& c : clusters) {
         double sw = 0, sx = 0, sy = 0, sz = 0;
@@ -164,24 +186,94 @@ void MaterialState::add_body(const BodySettings& b, std::uint32_t first, const s
         }
         const Vec3 centre{float(sx / sw), float(sy / sw), float(sz / sw)};
         for (auto i : c) {
-            sm.member.push_back(first + i);
-            sm.weight.push_back(masses[i] / float(count[i]));
-            sm.share.push_back(1.0f / float(count[i]));
-            sm.q0.push_back(b.cage.positions[i] - centre);
-            sm.q.push_back(sm.q0.back());
+            out.member.push_back(first + i);
+            out.weight.push_back(masses[i] / float(count[i]));
+            out.share.push_back(1.0f / float(count[i]));
+            out.q0.push_back(b.cage.positions[i] - centre);
+            out.q.push_back(out.q0.back());
         }
-        sm.begin.push_back(std::uint32_t(sm.member.size()));
-        sm.rot.push_back({});
-        sm.aqq_inv.push_back(Mat3::zero());
-        sm.sp.push_back(Mat3::zero());
-        sm.yield.push_back(s.plastic.enabled ? s.plastic.yield : inf);
-        sm.max_plastic.push_back(s.plastic.max);
-        sm.creep_rate.push_back(s.plastic.creep);
-        constraints::shape_matching_rest(sm, sm.clusters() - 1);
+        out.begin.push_back(std::uint32_t(out.member.size()));
+        out.rest_centre.push_back(centre);
+        out.rot.push_back({});
+        out.aqq_inv.push_back(Mat3::zero());
+        out.sp.push_back(Mat3::zero());
+        out.yield.push_back(plastic.enabled ? plastic.yield : inf);
+        out.max_plastic.push_back(plastic.max);
+        out.creep_rate.push_back(plastic.creep);
+        out.free_flow.push_back(free_flow);
+        constraints::shape_matching_rest(out, out.clusters() - 1);
     }
     for (std::uint32_t i = 0; i < n; ++i)
-        if (count[i] > 0) sm.particle.push_back(first + i), sm.omega2.push_back(omega2), sm.exact.push_back(exact);
-    sm.gx.resize(world_particles), sm.gy.resize(world_particles), sm.gz.resize(world_particles);
+        if (count[i] > 0) {
+            out.particle.push_back(first + i), out.omega2.push_back(omega2), out.exact.push_back(exact);
+            out.damping.push_back(exact ? damping : 0.0f), out.offset.push_back({0, 0, 0});
+        }
+    out.gx.resize(world_particles), out.gy.resize(world_particles), out.gz.resize(world_particles);
+    out.damping_z.resize(out.damping.size()), out.damping_h = -1;
+}
+
+// Which member slots hold each particle, in both levels, and each fine slot's cluster: the map
+// the coarse level's rest shape follows the fine level's plastic flow through.
+void MaterialState::index_members() {
+    const std::size_t np = plastic_rest.size();
+    auto csr = [np](const constraints::ShapeMatchArrays& a, std::vector<std::uint32_t>& begin, std::vector<std::uint32_t>& slots) {
+        begin.assign(np + 1, 0);
+        for (std::uint32_t i : a.member) ++begin[i + 1];
+        for (std::size_t i = 0; i < np; ++i) begin[i + 1] += begin[i];
+        slots.resize(a.member.size());
+        std::vector<std::uint32_t> fill(begin.begin(), begin.end() - 1);
+        for (std::uint32_t k = 0; k < a.member.size(); ++k) slots[fill[a.member[k]]++] = k;
+    };
+    csr(sm, fine_begin, fine_slots);
+    csr(sm_coarse, coarse_begin, coarse_slots);
+    slot_cluster.resize(sm.member.size());
+    for (std::uint32_t c = 0; c < sm.clusters(); ++c)
+        for (std::uint32_t k = sm.begin[c]; k < sm.begin[c + 1]; ++k) slot_cluster[k] = c;
+    coarse_slot_cluster.resize(sm_coarse.member.size());
+    for (std::uint32_t c = 0; c < sm_coarse.clusters(); ++c)
+        for (std::uint32_t k = sm_coarse.begin[c]; k < sm_coarse.begin[c + 1]; ++k) coarse_slot_cluster[k] = c;
+    flowed.reserve(sm.clusters());
+    moved.assign(np, 0);
+    moved_list.reserve(np);
+    dirty.assign(sm_coarse.clusters(), 0);
+    dirty_list.reserve(sm_coarse.clusters());
+}
+
+// After fine clusters flowed: each of their particles' plastic rest position (the average over
+// its fine clusters of rest centre + rest offset; the rest position itself until one flows), and
+// the coarse clusters holding those particles take it as their rest shape.
+void MaterialState::follow_plastic_flow() {
+    if (sm_coarse.clusters() == 0 || flowed.empty()) return;
+    moved_list.clear();
+    for (std::uint32_t c : flowed)
+        for (std::uint32_t k = sm.begin[c]; k < sm.begin[c + 1]; ++k)
+            if (!moved[sm.member[k]]) moved[sm.member[k]] = 1, moved_list.push_back(sm.member[k]);
+    dirty_list.clear();
+    for (std::uint32_t i : moved_list) {
+        moved[i] = 0;
+        Vec3 p{0, 0, 0};
+        for (std::uint32_t e = fine_begin[i]; e < fine_begin[i + 1]; ++e) {
+            const std::uint32_t k = fine_slots[e];
+            p = p + sm.share[k] * (sm.rest_centre[slot_cluster[k]] + sm.q[k]);
+        }
+        plastic_rest[i] = p;
+        for (std::uint32_t e = coarse_begin[i]; e < coarse_begin[i + 1]; ++e) {
+            const std::uint32_t c = coarse_slot_cluster[coarse_slots[e]];
+            if (!dirty[c]) dirty[c] = 1, dirty_list.push_back(c);
+        }
+    }
+    for (std::uint32_t c : dirty_list) {
+        dirty[c] = 0;
+        double sw = 0, sx = 0, sy = 0, sz = 0;
+        auto rest_of = [&](std::uint32_t k) { return plastic_rest[sm_coarse.member[k]]; };
+        for (std::uint32_t k = sm_coarse.begin[c]; k < sm_coarse.begin[c + 1]; ++k) {
+            const Vec3 p = rest_of(k);
+            const double w = sm_coarse.weight[k];
+            sw += w, sx += w * p.x, sy += w * p.y, sz += w * p.z;
+        }
+        const Vec3 centre{float(sx / sw), float(sy / sw), float(sz / sw)};
+        for (std::uint32_t k = sm_coarse.begin[c]; k < sm_coarse.begin[c + 1]; ++k) sm_coarse.q[k] = rest_of(k) - centre;
+    }
 }
 
 // Lays every body's tets out by colour, volume before Neo-Hookean within a colour, carrying
@@ -254,6 +346,7 @@ void MaterialState::rebuild_tets() {
 
 void MaterialState::begin_substep(std::uint64_t seed, std::uint64_t substep, bool symmetric, bool with_lambda, int iterations) {
     passes = iterations;
+    pass = 0;
     if (tets.size() > 0 && (!symmetric || substep == 0 || colour_order_fixed != colour_order.size())) {
         std::iota(colour_order.begin(), colour_order.end(), 0u);
         // A stream of its own (the constant), so the tet order is not the link order's twin.
@@ -284,7 +377,9 @@ void MaterialState::project(P4* x, TaskExecutor& exec, float h, bool with_lambda
         for (auto c = colour_order.rbegin(); c != colour_order.rend(); ++c) sweep(*c);
     else
         for (std::uint32_t c : colour_order) sweep(c);
-    if (!backward && sm.clusters() > 0) constraints::project_shape_matching(x, sm, h, passes);
+    if (!backward && sm.clusters() > 0) constraints::project_shape_matching(x, sm, h, passes, pass == 0);
+    if (!backward && sm_coarse.clusters() > 0) constraints::project_shape_matching(x, sm_coarse, h, passes, pass == 0);
+    if (!backward) ++pass;
 }
 
 void MaterialState::after_substep(const P4* x, TaskExecutor& exec, float h) {
@@ -299,7 +394,10 @@ void MaterialState::after_substep(const P4* x, TaskExecutor& exec, float h) {
             constraints::project_tet_plasticity(x, tets, tet_plastic, b, e);
         });
     }
-    if (sm.clusters() > 0) constraints::shape_matching_plasticity(x, sm, h);
+    if (sm.clusters() > 0) {
+        constraints::shape_matching_plasticity(x, sm, h, &flowed);
+        follow_plastic_flow();
+    }
 }
 
 std::vector<std::string> MaterialState::warnings(const std::vector<std::string>& names, const std::vector<float>& body_mass,

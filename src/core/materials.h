@@ -26,6 +26,7 @@ struct MaterialState {
     std::size_t colour_order_fixed = SIZE_MAX;  // symmetric sweeps: drawn once for this many colours
     float creep_h = -1;
     int passes = 1;  // shape-matching projections a substep (the iterations): each pulls its share
+    int pass = 0;    // this substep's projections so far
 
     struct BodyTets {
         std::uint32_t first = 0;                  // the body's first particle
@@ -39,13 +40,17 @@ struct MaterialState {
     std::vector<BodyTets> bodies;  // one per World body (empty for bodies without tets)
 
     constraints::ShapeMatchArrays sm;
+    // The coarse level (ShapeMatchingSettings::coarse_size): elastic clusters whose rest shape
+    // follows the fine clusters' plastic flow through each particle's plastic rest position.
+    constraints::ShapeMatchArrays sm_coarse;
+    std::vector<Vec3> plastic_rest;  // per world particle (the rest position until a fine cluster flows)
 
     // Throws std::invalid_argument (naming the body) for bad tet or shape-matching settings.
     static void validate(const BodySettings& body);
     // After the World placed the body's particles at [first, first + n) with `masses`.
     void add_body(const BodySettings& body, std::uint32_t first, const std::vector<float>& masses, std::size_t world_particles);
 
-    bool empty() const { return tets.size() == 0 && sm.clusters() == 0; }
+    bool empty() const { return tets.size() == 0 && sm.clusters() == 0 && sm_coarse.clusters() == 0; }
     // Draws this substep's colour order (from the seed and the substep counter, or once for
     // symmetric sweeps) and resets the multipliers.
     void begin_substep(std::uint64_t seed, std::uint64_t substep, bool symmetric, bool with_lambda, int iterations);
@@ -62,6 +67,16 @@ struct MaterialState {
 
 private:
     void rebuild_tets();
+    void append_clusters(constraints::ShapeMatchArrays& out, const std::vector<std::vector<std::uint32_t>>& clusters,
+                         const BodySettings& b, std::uint32_t first, const std::vector<float>& masses, float omega2, bool exact,
+                         float damping, const LinkPlasticity& plastic, bool free_flow, std::size_t world_particles);
+    void index_members();
+    void follow_plastic_flow();
+
+    // Derived from the clusters (index_members), and scratch sized there: step() allocates nothing.
+    std::vector<std::uint32_t> fine_begin, fine_slots, coarse_begin, coarse_slots, slot_cluster, coarse_slot_cluster;
+    std::vector<std::uint32_t> flowed, moved_list, dirty_list;
+    std::vector<std::uint8_t> moved, dirty;
 };
 
 }  // namespace pbdeform

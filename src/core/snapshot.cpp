@@ -119,6 +119,8 @@ struct Decoded {
     std::vector<Vec3> sm_q;
     std::vector<Quat> sm_rot;
     std::vector<Mat3> sm_sp;
+    std::vector<Vec3> smc_q, plastic_rest, sm_offset, smc_offset, sm_rest_centre;
+    std::vector<Quat> smc_rot;
 };
 
 // The link arrays in one fixed order, for both directions.
@@ -169,6 +171,8 @@ std::vector<std::byte> World::save_snapshot() const {
     w.put_vec(m.tet_plastic.fp), w.put_vec(m.tet_plastic.creep_keep);
     w.put_vec(m.colour_order), w.put(std::uint64_t(m.colour_order_fixed)), w.put(m.creep_h);
     w.put_vec(m.sm.q), w.put_vec(m.sm.rot), w.put_vec(m.sm.sp);
+    w.put_vec(m.sm_coarse.q), w.put_vec(m.sm_coarse.rot), w.put_vec(m.plastic_rest);
+    w.put_vec(m.sm.offset), w.put_vec(m.sm_coarse.offset), w.put_vec(m.sm.rest_centre);
     w.put(fnv1a(w.out.data(), w.out.size()));
     return std::move(w.out);
 }
@@ -324,6 +328,10 @@ void World::restore_snapshot(std::span<const std::byte> snapshot) {
         if (c >= d.tet_colour_order.size()) refuse("invalid tet colour order");
     d.sm_q = rd.get_vec<Vec3>(m.sm.q.size()), d.sm_rot = rd.get_vec<Quat>(m.sm.rot.size());
     d.sm_sp = rd.get_vec<Mat3>(m.sm.sp.size());
+    d.smc_q = rd.get_vec<Vec3>(m.sm_coarse.q.size()), d.smc_rot = rd.get_vec<Quat>(m.sm_coarse.rot.size());
+    d.plastic_rest = rd.get_vec<Vec3>(m.plastic_rest.size());
+    d.sm_offset = rd.get_vec<Vec3>(m.sm.offset.size()), d.smc_offset = rd.get_vec<Vec3>(m.sm_coarse.offset.size());
+    d.sm_rest_centre = rd.get_vec<Vec3>(m.sm.rest_centre.size());
     if (rd.pos() != snapshot.size()) refuse("trailing bytes after the state");
 
     // Commit: nothing below throws.
@@ -362,6 +370,9 @@ void World::restore_snapshot(std::span<const std::byte> snapshot) {
     ms.colour_order = std::move(d.tet_colour_order);
     ms.colour_order_fixed = static_cast<std::size_t>(d.tet_colour_order_fixed), ms.creep_h = d.tet_creep_h;
     ms.sm.q = std::move(d.sm_q), ms.sm.rot = std::move(d.sm_rot), ms.sm.sp = std::move(d.sm_sp);
+    ms.sm_coarse.q = std::move(d.smc_q), ms.sm_coarse.rot = std::move(d.smc_rot), ms.plastic_rest = std::move(d.plastic_rest);
+    ms.sm.offset = std::move(d.sm_offset), ms.sm_coarse.offset = std::move(d.smc_offset);
+    ms.sm.rest_centre = std::move(d.sm_rest_centre);
 }
 
 }  // namespace pbdeform

@@ -30,8 +30,11 @@ const std::array<Preset, 6> kPresets{{
 // twice the stiffness of two spacings at the same pull, at half the members per particle.
 // Their modulus at a pull omega is E = kKappa rho omega^2 s^2 (s the spacing), measured on a bar
 // hanging under its own weight (tests/test_material.cpp; 0.57 at two spacings).
-constexpr double kClusterSpacings = 4;
-constexpr double kKappa = 1.17;
+constexpr double kClusterSpacings = 2;
+constexpr double kKappa = 2.43;
+constexpr double kCoarseSpacings = 12;
+constexpr double kCoarsePull = 0.5;
+constexpr float kDampingRatio = 0.4f;
 // The stiffest pull realised: omega h <= kCap at h = max(substep, kReferenceSubstep), the
 // explicit spring's pull per substep then at most kCap^2 = 1/4. Capping at a fixed reference keeps
 // a stiff material the same at 10 or 40 substeps; fewer substeps than the reference cap it at
@@ -46,7 +49,9 @@ constexpr double kReferenceSubstep = 1.0 / 600;
 // every substep count), a net whose pull (about 1/200 of a link's strain a substep) is small
 // beside the clusters'.
 constexpr double kLinkSoftness = 200;
-constexpr float kMaxPlastic = 0.3f;
+// The 26-neighbour net's modulus over k / s (k a link's stiffness), measured on the hanging bar.
+constexpr double kLinkModulus = 4.0;
+constexpr float kMaxPlastic = 1.0f;
 // Between 0 (yield at the material's strain: a capped body flows under its own weight) and 1
 // (yield at its stress: a capped body never dents), 0.5 would hold the material's elastic energy
 // per volume at yield, sigma_y^2 / (2 E), which leaves solid metal practically undentable by a
@@ -114,12 +119,18 @@ MaterialReport realise_material(BodySettings& b, const Material& m, double volum
 
     const double h = double(budget.dt) / budget.substeps;
     const double h_cap = std::max(h, kReferenceSubstep);
-    const double omega_e = std::sqrt(E / (kKappa * rho * s * s));
+    // The links' share of the modulus, kLinkModulus k / s with k = 1 / compliance; softened so it
+    // stays within a tenth of E.
+    const double particle_mass = mass / double(b.cage.positions.size());
+    double softness = kLinkSoftness;
+    if (!b.cage.links.empty()) softness = std::max(softness, kLinkModulus * particle_mass / (h_cap * h_cap * s * 0.1 * E));
+    const double e_links = b.cage.links.empty() ? 0.0 : kLinkModulus * particle_mass / (softness * h_cap * h_cap * s);
+    const double omega_e = std::sqrt((E - e_links) / (kKappa * rho * s * s));
     const double omega_cap = kCap / h_cap;
     const double omega = std::min(omega_e, omega_cap);
     r.capped = omega_e > omega_cap;
     r.frequency = float(omega);
-    r.effective_modulus = float(kKappa * rho * omega * omega * s * s);
+    r.effective_modulus = float(kKappa * rho * omega * omega * s * s + e_links);
     r.rest_sag = float(9.81 / (omega * omega));
 
     ShapeMatchingSettings& sm = b.shape_matching;
@@ -128,6 +139,11 @@ MaterialReport realise_material(BodySettings& b, const Material& m, double volum
     sm.fitted = true;
     sm.cluster_size = float(kClusterSpacings) * spacing;
     sm.frequency = r.frequency;
+    sm.damping_ratio = kDampingRatio;
+    if (kCoarseSpacings > 0) {
+        sm.coarse_size = float(kCoarseSpacings) * spacing;
+        sm.coarse_frequency = float(kCoarsePull * omega);
+    }
     if (m.yield_stress > 0) {
         // Resolved: the material's own yield strain. Capped: the body is softer than the material
         // by k = E / E_eff, so the same load strains it k times more; its yield strain is raised
@@ -135,9 +151,9 @@ MaterialReport realise_material(BodySettings& b, const Material& m, double volum
         const double y = r.capped ? m.yield_stress / E * std::pow(E / r.effective_modulus, kYieldExponent) : m.yield_stress / E;
         r.yield_strain = float(y);
         sm.plastic = {.enabled = true, .yield = r.yield_strain, .max = kMaxPlastic, .creep = 0};
+        sm.free_plastic = true;
     }
-    const double particle_mass = mass / double(b.cage.positions.size());
-    b.link_compliance = b.cage.links.empty() ? 0.0f : float(kLinkSoftness * h_cap * h_cap / particle_mass);
+    b.link_compliance = b.cage.links.empty() ? 0.0f : float(softness * h_cap * h_cap / particle_mass);
     b.plastic = {};
     b.break_strain = m.break_strain;
     b.tets = {};
