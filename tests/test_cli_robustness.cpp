@@ -480,6 +480,15 @@ TEST_F(CliRobustness, EveryWriteIsChecked) {
     EXPECT_EQ(r.code, 1) << r.err;
     one_line(r, "pbdeform: cannot write /dev/full: ", "No space left on device");
     no_summary(at("s"));
+    // A FIFO nobody reads, as the --gltf and as the snapshot: refused, not blocked on.
+    ASSERT_EQ(::mkfifo(at("pipe").c_str(), 0644), 0);
+    r = run({"run", "skinned.json", "--quiet", "--out", "p", "--duration", "0.1", "--gltf", "pipe"}, 10);
+    EXPECT_EQ(r.code, 1) << r.err;
+    one_line(r, "pbdeform: cannot write pipe: ", "FIFO");
+    r = run({"run", "scene.json", "--quiet", "--out", "p", "--snapshot-at", "0.2", "pipe"}, 10);
+    EXPECT_EQ(r.code, 1) << r.err;
+    one_line(r, "pbdeform: cannot write pipe: ", "No such device or address");
+    no_summary(at("p"));
     // /dev/null takes everything: a run that discards its glb is fine.
     r = run({"run", "skinned.json", "--quiet", "--out", "n", "--duration", "0.1", "--gltf", "/dev/null"});
     EXPECT_EQ(r.code, 0) << r.err;

@@ -658,6 +658,7 @@ int cmd_run(int argc, char** argv) {
         const fs::path target = a.gltf;
         const auto st = fs::status(target, ec);
         if (fs::is_directory(st)) return failed(cli::printable(target) + ": it is a directory");
+        if (fs::is_fifo(st) || fs::is_socket(st)) return failed(cli::printable(target) + ": it is a FIFO or socket");
         glb_direct = fs::exists(st) && !fs::is_regular_file(st);  // /dev/null, /dev/full
         glb_temp = glb_direct ? target : cli::AtomicFile::temp_name(target);
         const fs::path scratch = glb_direct ? out / (".gltf.bin-" + std::to_string(::getpid()))
