@@ -102,7 +102,7 @@ Mesh make_torus(float major, float minor, int major_segments, int minor_segments
 void write_obj(std::ostream& out, const Mesh& mesh, std::string_view object_name);
 
 // An object name as one OBJ line: control characters (a newline would start a line of
-// its own, read as more vertices) and backslashes escaped as \n, \t, \xNN, \\; empty
+// its own, read as more vertices) and backslashes escaped as `\n`, `\t`, `\xNN`, `\\`; empty
 // gives "mesh".
 std::string obj_name(std::string_view name);
 
