@@ -30,7 +30,7 @@ cmake --build build-asan -j "$jobs"
 # The four slowest physics runs (0.5-2.5 minutes each under the sanitizers, the same code as
 # shorter tests) are left to the Release run, to keep this script under 20 minutes.
 slow='Tets\.StiffBlockStableInEverySweepOrder|Tets\.CantileverFollowsEulerBernoulli|Tets\.PlasticSlabKeepsADent'
-slow="$slow|StiffLattice\.SweepOrderIsStableInFallAndRest|Material\.ModelsHoldTheirShapeAtTenSubsteps"
+slow="$slow|StiffLattice\.SweepOrderIsStableInFallAndRest|Material\.ModelsHoldTheirShapeAtTenSubsteps|Material\.CoarseAndLargeModelsHoldTheirShape"
 ASAN_OPTIONS=detect_leaks=1:alloc_dealloc_mismatch=0:check_initialization_order=1:strict_init_order=1 \
 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
   ctest --test-dir build-asan --output-on-failure -j "$jobs" -E "^install_consumer\$|$slow"

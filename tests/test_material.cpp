@@ -7,6 +7,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
+#include <fstream>
 #include <string>
 #include <vector>
 
@@ -280,3 +282,107 @@ TEST(Material, TransformPlacesCageAndSkin) {
     EXPECT_NE(quat.errors[0].find("/bodies/0/transform/rotation"), std::string::npos) << quat.errors[0];
 }
 
+
+namespace {
+
+std::string to_base64(const std::string& bytes) {
+    static const char* abc = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+    std::string out;
+    for (std::size_t i = 0; i < bytes.size(); i += 3) {
+        std::uint32_t v = std::uint32_t(std::uint8_t(bytes[i])) << 16;
+        if (i + 1 < bytes.size()) v |= std::uint32_t(std::uint8_t(bytes[i + 1])) << 8;
+        if (i + 2 < bytes.size()) v |= std::uint32_t(std::uint8_t(bytes[i + 2]));
+        out += abc[(v >> 18) & 63];
+        out += abc[(v >> 12) & 63];
+        out += i + 1 < bytes.size() ? abc[(v >> 6) & 63] : '=';
+        out += i + 2 < bytes.size() ? abc[v & 63] : '=';
+    }
+    return out;
+}
+
+// A glTF of two parts: one closed 40 cm box mesh used by the nodes "door" (at x = 0) and
+// "bonnet" (at x = 2), in a file that scales everything by `unit` (0.001: millimetres).
+std::string two_part_gltf(float unit) {
+    const Mesh box = make_rounded_box({200, 200, 200}, 0, 1);
+    std::string bin(reinterpret_cast<const char*>(box.positions.data()), box.positions.size() * sizeof(Vec3));
+    const std::size_t index_offset = bin.size();
+    bin.append(reinterpret_cast<const char*>(box.indices.data()), box.indices.size() * sizeof(std::uint32_t));
+    const std::string u = std::to_string(unit);
+    return R"({"asset": {"version": "2.0"},
+      "buffers": [{"byteLength": )" + std::to_string(bin.size()) + R"(, "uri": "data:application/octet-stream;base64,)" + to_base64(bin) + R"("}],
+      "bufferViews": [{"buffer": 0, "byteOffset": 0, "byteLength": )" + std::to_string(index_offset) + R"(},
+                      {"buffer": 0, "byteOffset": )" + std::to_string(index_offset) + R"(, "byteLength": )" + std::to_string(bin.size() - index_offset) + R"(}],
+      "accessors": [{"bufferView": 0, "componentType": 5126, "count": )" + std::to_string(box.positions.size()) + R"(, "type": "VEC3",
+                     "min": [-200, -200, -200], "max": [200, 200, 200]},
+                    {"bufferView": 1, "componentType": 5125, "count": )" + std::to_string(box.indices.size()) + R"(, "type": "SCALAR"}],
+      "meshes": [{"name": "box", "primitives": [{"attributes": {"POSITION": 0}, "indices": 1}]}],
+      "nodes": [{"name": "car", "children": [1, 2], "scale": [)" + u + "," + u + "," + u + R"(]},
+                {"name": "door", "mesh": 0, "translation": [0, 300, 0]},
+                {"name": "bonnet", "mesh": 0, "translation": [2000, 300, 0]}],
+      "scenes": [{"nodes": [0]}], "scene": 0})";
+}
+
+}  // namespace
+
+// glTF nodes: one body per node on request, each its own part; one node by name; a name no node
+// has lists those that hold meshes; a file in millimetres is refused with its extent.
+TEST(Material, GltfNodesBecomeBodies) {
+    const std::filesystem::path dir = std::filesystem::temp_directory_path() / "pbdeform_gltf_nodes";
+    std::filesystem::create_directories(dir);
+    {
+        std::ofstream(dir / "car.gltf") << two_part_gltf(0.001f);
+        std::ofstream(dir / "car_mm.gltf") << two_part_gltf(1.0f);
+    }
+    const std::string per_node = R"({"bodies": [{"name": "car", "mesh_cage": {"mesh": "car.gltf", "spacing": 0.1, "per_node": true},
+        "material": {"preset": "steel"}, "skin": {"mesh": "car.gltf"}}]})";
+    auto r = io::parse_scene(per_node, "s.json", dir);
+    ASSERT_TRUE(r.ok()) << (r.errors.empty() ? "" : r.errors[0]);
+    ASSERT_EQ(r.scene->bodies.size(), 2u);
+    EXPECT_EQ(r.scene->bodies[0].name, "car/door");
+    EXPECT_EQ(r.scene->bodies[1].name, "car/bonnet");
+    for (std::size_t b = 0; b < 2; ++b) {
+        Vec3 lo = r.scene->bodies[b].cage.positions[0], hi = lo;
+        for (Vec3 p : r.scene->bodies[b].cage.positions) lo = vmin(lo, p), hi = vmax(hi, p);
+        EXPECT_NEAR(0.5f * (lo.x + hi.x), b == 0 ? 0.0f : 2.0f, 0.06f) << b;
+        EXPECT_LT(hi.x - lo.x, 0.61f) << b;  // one 40 cm part (and its cover), not both
+        ASSERT_TRUE(r.scene->skins[b]);
+        Vec3 slo, shi;
+        mesh_bounds(r.scene->skins[b]->mesh, slo, shi);
+        EXPECT_NEAR(0.5f * (slo.x + shi.x), b == 0 ? 0.0f : 2.0f, 1e-3f) << b;
+    }
+    auto one = io::parse_scene(R"({"bodies": [{"mesh_cage": {"mesh": "car.gltf", "spacing": 0.1, "node": "bonnet"}, "mass": 1}]})", "s.json", dir);
+    ASSERT_TRUE(one.ok()) << (one.errors.empty() ? "" : one.errors[0]);
+    EXPECT_GT(one.scene->bodies[0].cage.positions[0].x, 1.5f);
+    auto missing = io::parse_scene(R"({"bodies": [{"mesh_cage": {"mesh": "car.gltf", "spacing": 0.1, "node": "wheel"}, "mass": 1}]})", "s.json", dir);
+    ASSERT_FALSE(missing.ok());
+    EXPECT_NE(missing.errors[0].find("'door', 'bonnet'"), std::string::npos) << missing.errors[0];
+    auto mm = io::parse_scene(R"({"bodies": [{"mesh_cage": {"mesh": "car_mm.gltf", "spacing": 0.05}, "mass": 1}]})", "s.json", dir);
+    ASSERT_FALSE(mm.ok());
+    EXPECT_NE(mm.errors[0].find("spans 2400 x 400 x 400 m"), std::string::npos) << mm.errors[0];
+    // A world of the two parts: they are separate bodies, each holding its shape.
+    World w = io::make_world(*r.scene);
+    EXPECT_EQ(w.body_count(), 2u);
+}
+// Harder than the issue's scene: a cage twice as coarse, a model three times as large, a mug at
+// a spacing above its wall's thickness; the same limits (steel and rubber: the two ends).
+TEST(Material, CoarseAndLargeModelsHoldTheirShape) {
+    struct Case { const char* model; float spacing; float scale; };
+    for (Case c : {Case{"animal", 0.1f, 1}, Case{"animal", 0.1f, 3}, Case{"mug", 0.02f, 1}}) {
+        Mesh mesh = models::make_model(c.model);
+        transform_mesh(mesh, {.scale = {c.scale, c.scale, c.scale}});
+        mesh = lifted(mesh, c.spacing);
+        for (const char* preset : {"steel", "rubber"}) {
+            World w = ground_world(10);
+            BodySettings b = model_body(mesh, c.spacing, *material_preset(preset), 10);
+            const BodyId id = w.add_body(b);
+            Skin skin(mesh, w, id);
+            for (int f = 0; f < 300; ++f) w.step(1.0f / 60);
+            skin.update(w, id);
+            const ShapeError e = shape_error(mesh.positions, skin.positions(), &mesh.indices);
+            std::printf("shape %s x%.0f at %.2f m %s: rms %.4f max %.4f flipped %.4f\n", c.model, double(c.scale), double(c.spacing), preset, e.rms, e.max, e.flipped);
+            EXPECT_LT(e.rms, 0.01) << c.model << " " << preset;
+            EXPECT_LT(e.max, 0.03) << c.model << " " << preset;
+            EXPECT_LE(e.flipped, 0.005) << c.model << " " << preset;
+        }
+    }
+}

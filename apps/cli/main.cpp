@@ -306,8 +306,13 @@ int cmd_validate(int argc, char** argv) {
     if (!scene) return kBadInput;
     auto world = build(*scene, file);
     if (!world) return kBadInput;
-    if (!bind_skins(*scene, *world, file, nullptr)) return kBadInput;
+    const auto skins = bind_skins(*scene, *world, file, nullptr);
+    if (!skins) return kBadInput;
     report_mesh_cages(*scene);
+    std::vector<const Skin*> skin_of;
+    for (const auto& k : *skins) skin_of.push_back(k ? &*k : nullptr);
+    for (const auto& line : io::coverage_report(*scene, *world, skin_of))
+        std::cerr << (line.rfind("warning: ", 0) == 0 ? cli::printable(file) + ": " : std::string("pbdeform: ")) << cli::printable(line) << '\n';
     const std::string shown = cli::printable(file);
     for (const auto& w : world->material_warnings(scene->solver.dt)) std::cerr << shown << ": warning: " << cli::printable(w) << '\n';
     std::cerr << shown << ": valid: " << world->body_count() << " bodies, " << world->particle_count()

@@ -36,8 +36,14 @@ public:
 // is). Vertices are de-duplicated per (position, normal, uv) triple. Missing normals are
 // computed (compute_normals); uvs stay empty when the file has none. glTF uvs are flipped
 // to the OBJ convention (v up). Throws MeshError: missing file, parse error, no triangles,
-// index out of range, non-finite coordinate, unsupported extension.
-Mesh load_mesh(const std::filesystem::path& path);
+// index out of range, non-finite coordinate, unsupported extension. With `node`, only that
+// node of a glTF's default scene and its children (by name, or "node<index>" for an unnamed
+// one), placed by their transforms from the root; a name no node has is a MeshError listing
+// the nodes that hold meshes.
+Mesh load_mesh(const std::filesystem::path& path, std::string_view node = {});
+// The nodes of a glTF's default scene that hold a mesh, by the names `node` takes, depth first;
+// empty for an OBJ file. Throws MeshError as load_mesh.
+std::vector<std::string> mesh_node_names(const std::filesystem::path& path);
 
 // What load_mesh may read. With roots, every file it opens (the mesh itself and a glTF's
 // external buffers; image URIs are never read but must point inside too) must resolve,
@@ -67,7 +73,8 @@ bool path_inside(const std::filesystem::path& path, const std::vector<std::files
 // load_mesh on bytes in memory: format is the extension (".obj", ".gltf" or ".glb", any
 // case), label names the source in errors; a .gltf's external buffers are looked up in
 // label's folder. load_mesh reads the file and calls this.
-Mesh load_mesh_from_memory(std::string_view data, std::string_view format, const std::filesystem::path& label);
+Mesh load_mesh_from_memory(std::string_view data, std::string_view format, const std::filesystem::path& label,
+                           std::string_view node = {});
 
 // Area-weighted vertex normals. Vertices at the same position (uv seams) share one normal,
 // so seams do not show in the shading; a vertex in no triangle of non-zero area gets +y.

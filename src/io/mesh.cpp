@@ -448,9 +448,40 @@ void check_uris(const std::filesystem::path& path, bool binary, const std::strin
     }
 }
 
-Mesh load_gltf(const std::filesystem::path& path, bool binary, const std::string& data) {
+// The name a node goes by: its own, or "node<index>" when it has none.
+std::string node_label(const tinygltf::Model& model, std::size_t index) {
+    const std::string& n = model.nodes[index].name;
+    return n.empty() ? "node" + std::to_string(index) : n;
+}
+
+// Nodes of the default scene (depth first, each once) that hold a mesh.
+void mesh_nodes(const tinygltf::Model& model, int node_index, int depth, std::vector<bool>& seen, std::vector<std::size_t>& out) {
+    if (node_index < 0 || std::size_t(node_index) >= model.nodes.size() || depth > 256 || seen[std::size_t(node_index)]) return;
+    seen[std::size_t(node_index)] = true;
+    const tinygltf::Node& node = model.nodes[std::size_t(node_index)];
+    if (node.mesh >= 0 && std::size_t(node.mesh) < model.meshes.size()) out.push_back(std::size_t(node_index));
+    for (int child : node.children) mesh_nodes(model, child, depth + 1, seen, out);
+}
+
+// Like collect, from the scene's roots, but only the subtree of the node labelled `want` (with
+// its transform from the root) contributes primitives. Returns whether that node was found.
+bool collect_named(const tinygltf::Model& model, int node_index, const Mat4& parent, std::string_view want, bool inside,
+                   std::vector<GltfPrimitive>& out, int depth, std::vector<bool>& seen) {
+    if (node_index < 0 || std::size_t(node_index) >= model.nodes.size() || depth > 256) return false;
+    if (seen[std::size_t(node_index)]) return false;
+    seen[std::size_t(node_index)] = true;
+    const tinygltf::Node& node = model.nodes[std::size_t(node_index)];
+    const Mat4 world = mul(parent, local_transform(node));
+    const bool here = inside || node_label(model, std::size_t(node_index)) == want;
+    bool found = here && !inside;
+    if (here && node.mesh >= 0 && std::size_t(node.mesh) < model.meshes.size())
+        for (const auto& p : model.meshes[std::size_t(node.mesh)].primitives) out.push_back({&p, world});
+    for (int child : node.children) found = collect_named(model, child, world, want, here, out, depth + 1, seen) || found;
+    return found;
+}
+
+void parse_gltf(const std::filesystem::path& path, bool binary, const std::string& data, tinygltf::Model& model) {
     check_uris(path, binary, data, policy());
-    tinygltf::Model model;
     tinygltf::TinyGLTF loader;
     loader.SetImageLoader(&ignore_image, nullptr);
     GltfFiles files{&policy(), {}};
@@ -467,9 +498,35 @@ Mesh load_gltf(const std::filesystem::path& path, bool binary, const std::string
         while (!err.empty() && (err.back() == '\n' || err.back() == '\r')) err.pop_back();
         fail(path, "parse error: " + (err.empty() ? std::string("unreadable glTF") : err));
     }
+}
 
+std::vector<std::size_t> scene_mesh_nodes(const tinygltf::Model& model) {
+    std::vector<std::size_t> out;
+    std::vector<bool> seen(model.nodes.size(), false);
+    const std::size_t scene = model.defaultScene >= 0 ? std::size_t(model.defaultScene) : 0;
+    if (scene < model.scenes.size())
+        for (int root : model.scenes[scene].nodes) mesh_nodes(model, root, 0, seen, out);
+    return out;
+}
+
+Mesh load_gltf(const std::filesystem::path& path, bool binary, const std::string& data, std::string_view node) {
+    tinygltf::Model model;
+    parse_gltf(path, binary, data, model);
     std::vector<GltfPrimitive> prims;
-    if (!model.scenes.empty()) {
+    if (!node.empty()) {
+        std::vector<bool> seen(model.nodes.size(), false);
+        bool found = false;
+        const std::size_t scene = model.defaultScene >= 0 ? std::size_t(model.defaultScene) : 0;
+        if (scene < model.scenes.size())
+            for (int root : model.scenes[scene].nodes)
+                found = collect_named(model, root, identity4, node, false, prims, 0, seen) || found;
+        if (!found) {
+            std::string names;
+            for (std::size_t i : scene_mesh_nodes(model)) names += (names.empty() ? "" : ", ") + ("'" + node_label(model, i) + "'");
+            fail(path, "no node named '" + std::string(node) + "' in the default scene (nodes with meshes: " +
+                           (names.empty() ? std::string("none") : names) + ")");
+        }
+    } else if (!model.scenes.empty()) {
         const std::size_t scene = model.defaultScene >= 0 ? std::size_t(model.defaultScene) : 0;
         std::vector<bool> seen(model.nodes.size(), false);
         if (scene < model.scenes.size())
@@ -608,21 +665,35 @@ bool path_inside(const std::filesystem::path& path, const std::vector<std::files
     return false;
 }
 
-Mesh load_mesh(const std::filesystem::path& path) {
+Mesh load_mesh(const std::filesystem::path& path, std::string_view node) {
     const std::string data = read_checked(path, policy());
-    return load_mesh_from_memory(data, path.extension().string(), path);
+    return load_mesh_from_memory(data, path.extension().string(), path, node);
 }
 
-Mesh load_mesh_from_memory(std::string_view data, std::string_view format, const std::filesystem::path& label) {
+std::vector<std::string> mesh_node_names(const std::filesystem::path& path) {
+    std::string ext = path.extension().string();
+    std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return char(std::tolower(c)); });
+    if (ext != ".gltf" && ext != ".glb") return {};
+    const std::string data = read_checked(path, policy());
+    if (data.size() >= std::numeric_limits<unsigned int>::max()) fail(path, "file too large (4 GiB or more)");
+    tinygltf::Model model;
+    parse_gltf(path, ext == ".glb", data, model);
+    std::vector<std::string> out;
+    for (std::size_t i : scene_mesh_nodes(model)) out.push_back(node_label(model, i));
+    return out;
+}
+
+Mesh load_mesh_from_memory(std::string_view data, std::string_view format, const std::filesystem::path& label, std::string_view node) {
     std::string ext(format);
     std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return char(std::tolower(c)); });
     const std::filesystem::path& path = label;
     if (data.size() >= std::numeric_limits<unsigned int>::max()) fail(path, "file too large (4 GiB or more)");
     const std::string text(data);
     Mesh mesh;
+    if (!node.empty() && ext == ".obj") fail(path, "an OBJ file has no nodes to select '" + std::string(node) + "' from");
     if (ext == ".obj") mesh = load_obj(path, text);
-    else if (ext == ".gltf") mesh = load_gltf(path, false, text);
-    else if (ext == ".glb") mesh = load_gltf(path, true, text);
+    else if (ext == ".gltf") mesh = load_gltf(path, false, text, node);
+    else if (ext == ".glb") mesh = load_gltf(path, true, text, node);
     else fail(path, "unsupported extension '" + ext + "' (expected .obj, .gltf or .glb)");
     validate(path, mesh);
     if (mesh.normals.empty() || !normalise_normals(mesh)) compute_normals(mesh);

@@ -264,7 +264,7 @@ bool inside(Vec3 p, Vec3 lo, Vec3 hi) {
 // A mesh named by a scene, relative to the scene file's folder; load errors name the path
 // as written and the loader's own message.
 std::optional<Mesh> read_mesh(Reader& r, const json& x, const std::string& ptr, const std::filesystem::path& base_dir,
-                              std::filesystem::path& resolved) {
+                              std::filesystem::path& resolved, const std::string& node = {}) {
     if (!x.is_string() || x.get<std::string>().empty()) {
         r.error(ptr, "expected the path of a mesh file (.obj, .gltf or .glb), found " + describe(x));
         return std::nullopt;
@@ -272,20 +272,31 @@ std::optional<Mesh> read_mesh(Reader& r, const json& x, const std::string& ptr, 
     const std::string written = x.get<std::string>();
     resolved = base_dir / std::filesystem::path(written);
     try {
-        return load_mesh(resolved);
+        return load_mesh(resolved, node);
     } catch (const MeshError& e) {
         r.error(ptr, "cannot load '" + written + "': " + e.what());
         return std::nullopt;
     }
 }
 
+// "node": the glTF node (and its children) to take from a mesh file; absent: all of it.
+std::string read_node(Reader& r, const json& x, const std::string& p) {
+    std::string node;
+    r.optional(x, p, "node", [&](const json& y, const std::string& q) {
+        if (!y.is_string() || y.get<std::string>().empty()) return r.error(q, "expected the name of a glTF node, found " + describe(y));
+        node = y.get<std::string>();
+    });
+    return node;
+}
+
 void read_skin(Reader& r, const json& x, const std::string& p, const std::filesystem::path& base_dir,
                std::optional<SkinDesc>& skin) {
-    if (!r.object(x, p, {{"mesh", "max_influences", "method", "rotation_iterations"}})) return;
+    if (!r.object(x, p, {{"mesh", "node", "max_influences", "method", "rotation_iterations"}})) return;
+    const std::string node = read_node(r, x, p);
     const std::size_t errors_before = r.error_count();
     SkinDesc d;
     r.required(x, p, "mesh", "the path of a mesh file (.obj, .gltf or .glb)", [&](const json& m, const std::string& q) {
-        if (auto mesh = read_mesh(r, m, q, base_dir, d.mesh_file)) d.mesh = std::move(*mesh);
+        if (auto mesh = read_mesh(r, m, q, base_dir, d.mesh_file, node)) d.mesh = std::move(*mesh);
     });
     r.optional(x, p, "max_influences", [&](const json& m, const std::string& q) {
         if (auto n = r.integer(m, q, "an integer in 1..8", [](auto k) { return k >= 1 && k <= 8; }))
@@ -606,7 +617,10 @@ void read_body(Reader& r, const json& v, const std::string& ptr, std::size_t ind
     } else if (sources == 1 && v.contains("mesh_cage")) {
         const std::string p = Reader::child(ptr, "mesh_cage");
         const json& mc = v["mesh_cage"];
-        if (r.object(mc, p, {{"mesh", "spacing", "cover"}})) {
+        if (r.object(mc, p, {{"mesh", "node", "per_node", "spacing", "cover"}})) {
+            const std::string node = read_node(r, mc, p);
+            if (mc.contains("per_node"))
+                r.error(Reader::child(p, "per_node"), "expected \"per_node\" only in a body of the scene's \"bodies\" (it makes one body per node)");
             cover = material.has_value();
             r.optional(mc, p, "cover", [&](const json& x, const std::string& q) {
                 if (!x.is_boolean()) return r.error(q, "expected true or false, found " + describe(x));
@@ -615,7 +629,7 @@ void read_body(Reader& r, const json& v, const std::string& ptr, std::size_t ind
             std::optional<Mesh> mesh;
             std::optional<double> sp;
             r.required(mc, p, "mesh", "the path of a closed mesh file (.obj, .gltf or .glb)",
-                       [&](const json& x, const std::string& q) { mesh = read_mesh(r, x, q, base_dir, cage_file); });
+                       [&](const json& x, const std::string& q) { mesh = read_mesh(r, x, q, base_dir, cage_file, node); });
             r.required(mc, p, "spacing", "a spacing in metres > 0", [&](const json& x, const std::string& q) {
                 sp = r.number(x, q, "a spacing in metres > 0", positive);
             });
@@ -1070,12 +1084,64 @@ SceneResult parse_scene(std::string_view text, const std::string& file, const st
         if (!x.is_array()) return r.error(p, "expected an array of bodies, found " + describe(x));
         std::int64_t total = 0;
         std::map<std::string, std::size_t> names;
+        // "mesh_cage": { "per_node": true } makes one body per glTF node that holds a mesh, named
+        // "NAME/NODE", its cage (and its skin, when it names the same file) that node alone.
+        std::vector<std::pair<std::size_t, json>> entries;
         for (std::size_t i = 0; i < x.size(); ++i) {
+            const json& body = x[i];
+            const bool split = body.is_object() && body.contains("mesh_cage") && body["mesh_cage"].is_object() &&
+                               body["mesh_cage"].contains("per_node");
+            if (!split) {
+                entries.emplace_back(i, body);
+                continue;
+            }
+            const std::string q = Reader::child(Reader::child(Reader::child(p, i), "mesh_cage"), "per_node");
+            const json& mc = body["mesh_cage"];
+            if (!mc["per_node"].is_boolean()) {
+                r.error(q, "expected true or false, found " + describe(mc["per_node"]));
+                continue;
+            }
+            json plain = body;
+            plain["mesh_cage"].erase("per_node");
+            if (!mc["per_node"].get<bool>()) {
+                entries.emplace_back(i, plain);
+                continue;
+            }
+            if (mc.contains("node")) {
+                r.error(q, "expected either \"per_node\" or \"node\", found both");
+                continue;
+            }
+            if (!mc.contains("mesh") || !mc["mesh"].is_string()) {
+                entries.emplace_back(i, plain);  // read_body reports the missing mesh
+                continue;
+            }
+            std::vector<std::string> nodes;
+            try {
+                nodes = mesh_node_names(base_dir / std::filesystem::path(mc["mesh"].get<std::string>()));
+            } catch (const MeshError& e) {
+                r.error(Reader::child(Reader::child(Reader::child(p, i), "mesh_cage"), "mesh"), std::string("cannot load it: ") + e.what());
+                continue;
+            }
+            if (nodes.empty()) {
+                r.error(q, "expected a glTF file with nodes that hold meshes, found none in " + mc["mesh"].dump());
+                continue;
+            }
+            const std::string base = body.contains("name") && body["name"].is_string() ? body["name"].get<std::string>() : "body" + std::to_string(i);
+            for (const std::string& node : nodes) {
+                json one = plain;
+                one["name"] = base + "/" + node;
+                one["mesh_cage"]["node"] = node;
+                if (one.contains("skin") && one["skin"].is_object() && !one["skin"].contains("node") && one["skin"].value("mesh", json()) == mc["mesh"])
+                    one["skin"]["node"] = node;
+                entries.emplace_back(i, std::move(one));
+            }
+        }
+        for (const auto& [i, entry] : entries) {
             BodySettings b;
             std::optional<SkinDesc> skin;
             std::optional<MeshCageDesc> mesh_cage;
             std::optional<MaterialReport> material;
-            read_body(r, x[i], Reader::child(p, i), i, base_dir, scene.solver, b, skin, mesh_cage, material);
+            read_body(r, entry, Reader::child(p, i), i, base_dir, scene.solver, b, skin, mesh_cage, material);
             scene.skins.push_back(std::move(skin));
             scene.mesh_cages.push_back(std::move(mesh_cage));
             scene.materials.push_back(std::move(material));
@@ -1195,7 +1261,7 @@ World make_world(const Scene& scene) {
     ws.sweep = scene.solver.sweep;
     ws.seed = scene.solver.seed;
     World world(ws);
-    for (const auto& b : scene.bodies) world.add_body(b);
+    world.add_bodies(scene.bodies);
     for (const auto& c : scene.colliders) world.add_collider(c.settings);
     return world;
 }
