@@ -45,6 +45,8 @@ target_link_libraries(pbdeform
   PRIVATE $<BUILD_INTERFACE:nlohmann_json::nlohmann_json> $<BUILD_INTERFACE:nanoflann::nanoflann>  # header-only
   PUBLIC TBB::tbb)
 set_target_properties(pbdeform PROPERTIES POSITION_INDEPENDENT_CODE ON EXPORT_NAME pbdeform)
+# The public headers are C++20: consumers get the standard with the target.
+target_compile_features(pbdeform PUBLIC cxx_std_20)
 
 if(PBDEFORM_BUILD_APPS)
   add_executable(pbdeform_cli apps/cli/main.cpp)
@@ -63,6 +65,7 @@ endif()
 # Install with an exported package so find_package(pbdeform) works.
 install(TARGETS pbdeform EXPORT pbdeformTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
 install(DIRECTORY include/pbdeform DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(FILES LICENSE DESTINATION ${CMAKE_INSTALL_DATADIR}/doc/pbdeform)
 install(EXPORT pbdeformTargets NAMESPACE pbdeform:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/pbdeform)
 configure_package_config_file(cmake/pbdeformConfig.cmake.in ${PROJECT_BINARY_DIR}/pbdeformConfig.cmake
   INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/pbdeform)
