@@ -88,6 +88,21 @@ Mesh lifted(Mesh mesh, float spacing) {
 
 }  // namespace
 
+namespace {
+
+// The skinned mesh's shape error after 5 s on the ground at 10 substeps x 1 iteration.
+ShapeError rest_shape_error(const Mesh& mesh, float spacing, const std::string& preset) {
+    World w = ground_world(10);
+    BodySettings b = model_body(mesh, spacing, *material_preset(preset), 10);
+    const BodyId id = w.add_body(b);
+    Skin skin(mesh, w, id);
+    for (int f = 0; f < 300; ++f) w.step(1.0f / 60);
+    skin.update(w, id);
+    return shape_error(mesh.positions, skin.positions(), &mesh.indices);
+}
+
+}  // namespace
+
 TEST(Material, PresetsAndValidation) {
     for (const auto& name : material_preset_names()) {
         auto m = material_preset(name);
@@ -189,13 +204,7 @@ TEST(Material, ModelsHoldTheirShapeAtTenSubsteps) {
         if (std::string(c.model) == "figure") transform_mesh(mesh, {.rotation = quat_from_axis_angle({1, 0, 0}, -1.5707963f), .translation = {0, 0.17f, 0}});
         mesh = lifted(mesh, c.spacing);
         for (const auto& preset : material_preset_names()) {
-            World w = ground_world(10);
-            BodySettings b = model_body(mesh, c.spacing, *material_preset(preset), 10);
-            const BodyId id = w.add_body(b);
-            Skin skin(mesh, w, id);
-            for (int f = 0; f < 300; ++f) w.step(1.0f / 60);
-            skin.update(w, id);
-            const ShapeError e = shape_error(mesh.positions, skin.positions(), &mesh.indices);
+            const ShapeError e = rest_shape_error(mesh, c.spacing, preset);
             const bool soft = preset == "rubber" || preset == "foam";
             EXPECT_LT(e.rms, soft ? 0.03 : 0.01) << c.model << " " << preset;
             EXPECT_LT(e.max, soft ? 0.08 : 0.03) << c.model << " " << preset;
@@ -372,13 +381,7 @@ TEST(Material, CoarseAndLargeModelsHoldTheirShape) {
         transform_mesh(mesh, {.scale = {c.scale, c.scale, c.scale}});
         mesh = lifted(mesh, c.spacing);
         for (const char* preset : {"steel", "rubber"}) {
-            World w = ground_world(10);
-            BodySettings b = model_body(mesh, c.spacing, *material_preset(preset), 10);
-            const BodyId id = w.add_body(b);
-            Skin skin(mesh, w, id);
-            for (int f = 0; f < 300; ++f) w.step(1.0f / 60);
-            skin.update(w, id);
-            const ShapeError e = shape_error(mesh.positions, skin.positions(), &mesh.indices);
+            const ShapeError e = rest_shape_error(mesh, c.spacing, preset);
             std::printf("shape %s x%.0f at %.2f m %s: rms %.4f max %.4f flipped %.4f\n", c.model, double(c.scale), double(c.spacing), preset, e.rms, e.max, e.flipped);
             EXPECT_LT(e.rms, 0.01) << c.model << " " << preset;
             EXPECT_LT(e.max, 0.03) << c.model << " " << preset;
