@@ -39,21 +39,21 @@ float frobenius(const Mat3& m) {
     return std::sqrt(s);
 }
 
-// Weighted centre (double: the particles may sit far from the origin) and A_pq = sum w (x - c) q^T.
+// Weighted centre (double: the particles may sit far from the origin) and A_pq = sum w (x - c) q^T,
+// in one pass: the rest offsets are centred (sum w q = 0), so offsets from any member give the
+// same A_pq; the first member's keeps them small in float.
 void fit(const P4* x, const ShapeMatchArrays& s, std::size_t c, double centre[3], Mat3& apq) {
+    const P4& ref = x[s.member[s.begin[c]]];
     double sx = 0, sy = 0, sz = 0, sw = 0;
-    for (std::uint32_t k = s.begin[c]; k < s.begin[c + 1]; ++k) {
-        const P4& p = x[s.member[k]];
-        const double w = s.weight[k];
-        sx += w * p.x, sy += w * p.y, sz += w * p.z, sw += w;
-    }
-    centre[0] = sx / sw, centre[1] = sy / sw, centre[2] = sz / sw;
     apq = Mat3::zero();
     for (std::uint32_t k = s.begin[c]; k < s.begin[c + 1]; ++k) {
         const P4& p = x[s.member[k]];
-        const Vec3 r{float(p.x - centre[0]), float(p.y - centre[1]), float(p.z - centre[2])};
-        add_outer(apq, r, s.q[k], s.weight[k]);
+        const float w = s.weight[k];
+        const Vec3 r{float(p.x - ref.x), float(p.y - ref.y), float(p.z - ref.z)};
+        sx += double(w) * r.x, sy += double(w) * r.y, sz += double(w) * r.z, sw += w;
+        add_outer(apq, r, s.q[k], w);
     }
+    centre[0] = ref.x + sx / sw, centre[1] = ref.y + sy / sw, centre[2] = ref.z + sz / sw;
 }
 
 }  // namespace
