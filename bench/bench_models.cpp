@@ -2,7 +2,7 @@
 // 10 substeps x 1 iteration at 60 Hz, one thread. material: a preset realised by the library
 // (covering cage, fitted clusters in two levels, the soft link net); links: the links-only body
 // of before (the same covering cage, 26-neighbour links at compliance 1e-6, nothing else).
-// Reports ms per frame and ns per particle-substep.
+// Reports ms per frame and ns per particle-substep, on one thread and on two.
 #include <benchmark/benchmark.h>
 
 #include <chrono>
@@ -10,6 +10,7 @@
 
 #include "models.h"
 #include "pbdeform/cage.h"
+#include "pbdeform/executor.h"
 #include "pbdeform/material.h"
 #include "pbdeform/mesh.h"
 #include "pbdeform/world.h"
@@ -27,9 +28,12 @@ constexpr Case kCases[] = {{"animal", 0.05f}, {"mug", 0.012f}, {"figure", 0.04f}
 void BM_Model(benchmark::State& state) {
     const Case c = kCases[state.range(0)];
     const bool material = state.range(1) != 0;
+    const int threads = int(state.range(2));
     Mesh mesh = models::make_model(c.model);
     transform_mesh(mesh, {.translation = {0, c.spacing / 2 + 0.002f, 0}});
     World w({.substeps = 10});
+    auto exec = make_tbb_executor(threads);
+    if (threads > 1) w.set_executor(exec.get());
     w.add_collider({.shape = Plane{{0, 1, 0}, 0}});
     BodySettings b;
     b.name = c.model;
@@ -50,12 +54,12 @@ void BM_Model(benchmark::State& state) {
         ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     }
     const double frames = double(state.iterations());
-    state.SetLabel(std::string(c.model) + (material ? " material" : " links"));
+    state.SetLabel(std::string(c.model) + (material ? " material" : " links") + (threads > 1 ? " 2 threads" : ""));
     state.counters["particles"] = double(w.particle_count(id));
     state.counters["ms_per_frame"] = ms / frames;
     state.counters["ns_per_particle_substep"] = ms * 1e6 / (frames * 10 * double(w.particle_count(id)));
 }
-BENCHMARK(BM_Model)->ArgsProduct({{0, 1, 2, 3, 4}, {0, 1}})->ArgNames({"model", "material"})->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Model)->ArgsProduct({{0, 1, 2, 3, 4}, {0, 1}, {1, 2}})->ArgNames({"model", "material", "threads"})->Unit(benchmark::kMillisecond);
 
 }  // namespace
 

@@ -31,6 +31,9 @@ cmake --build build-asan -j "$jobs"
 # shorter tests) are left to the Release run, to keep this script under 20 minutes.
 slow='Tets\.StiffBlockStableInEverySweepOrder|Tets\.CantileverFollowsEulerBernoulli|Tets\.PlasticSlabKeepsADent'
 slow="$slow|StiffLattice\.SweepOrderIsStableInFallAndRest|Material\.ModelsHoldTheirShapeAtTenSubsteps|Material\.CoarseAndLargeModelsHoldTheirShape"
+# Tests that bound the command's address space or measure its memory growth: the sanitizers'
+# shadow memory makes both meaningless (they run in the Release pass).
+slow="$slow|CliRobustness\.ResourceLimitsAreBadInput|CliRobustness\.GltfIsStreamed"
 ASAN_OPTIONS=detect_leaks=1:alloc_dealloc_mismatch=0:check_initialization_order=1:strict_init_order=1 \
 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
   ctest --test-dir build-asan --output-on-failure -j "$jobs" -E "^install_consumer\$|$slow"

@@ -14,6 +14,7 @@
 
 #include "models.h"
 #include "pbdeform/cage.h"
+#include "pbdeform/executor.h"
 #include "pbdeform/material.h"
 #include "pbdeform/mesh.h"
 #include "pbdeform/scene.h"
@@ -388,4 +389,25 @@ TEST(Material, CoarseAndLargeModelsHoldTheirShape) {
             EXPECT_LE(e.flipped, 0.005) << c.model << " " << preset;
         }
     }
+}
+
+// A material body's step is the same bit for bit on one and on two threads.
+TEST(Material, SameOnAnyThreadCount) {
+    std::vector<Vec3> result[2];
+    for (int t = 0; t < 2; ++t) {
+        auto exec = make_tbb_executor(t + 1);
+        World w = ground_world(10);
+        w.set_executor(exec.get());
+        BodySettings b;
+        b.name = "block";
+        b.cage = cage::lattice({-0.3f, 0.027f, -0.3f}, {0.3f, 0.627f, 0.3f}, 0.05f, 26);
+        b.radius = 0.025f;
+        realise_material(b, *material_preset("aluminium"), 0.6 * 0.6 * 0.6, 0.05f);
+        const BodyId id = w.add_body(b);
+        w.add_collider({.shape = Sphere{{-0.6f, 0.33f, 0}, 0.1f}, .motion = Motion::dynamic, .mass = 20, .velocity = {12, 0, 0}, .spawn_time = 0.1f});
+        for (int f = 0; f < 40; ++f) w.step(1.0f / 60);
+        result[t] = w.positions(id);
+    }
+    ASSERT_EQ(result[0].size(), result[1].size());
+    for (std::size_t i = 0; i < result[0].size(); ++i) ASSERT_EQ(result[0][i], result[1][i]) << i;
 }

@@ -323,7 +323,9 @@ void solve_particles_rigid(P4* x, const P4* x_prev, const Vec3* v, const Particl
     if (scratch.candidates.empty()) return;
 
     const float step_len = 0.5f * std::max(min_radius, 1e-3f);
-    const int steps = std::clamp(int(std::ceil(length(travel) / step_len)), 1, 256);
+    // Clamped in float first: a non-finite or huge travel must not reach the int conversion.
+    const float wanted = std::ceil(length(travel) / step_len);
+    const int steps = wanted >= 1 && wanted <= 256 ? int(wanted) : (wanted > 256 ? 256 : 1);
     const Vec3 step = travel / float(steps);
     if (steps > 1) {
         b.px -= double(travel.x) - double(step.x), b.py -= double(travel.y) - double(step.y), b.pz -= double(travel.z) - double(step.z);

@@ -13,6 +13,7 @@ namespace {
 constexpr int kRotationIterations = 4;  // warm-started from the last substep: a few suffice (docs/design.md, rotation extraction)
 // After the substep's projection the rotation was fitted moments ago: one warm step refines it.
 constexpr int kRefitIterations = 2;
+constexpr std::size_t kClusterGrain = 16, kParticleGrain = 256;
 
 Mat3 inverse(const Mat3& m, float& det) {
     det = determinant(m);
@@ -81,47 +82,72 @@ void shape_matching_rest(ShapeMatchArrays& s, std::size_t c) {
     s.aqq_inv[c] = std::fabs(det) > 1e-6f * scale * scale * scale ? inv : Mat3::zero();
 }
 
-void project_shape_matching(P4* x, ShapeMatchArrays& s, float h, int passes, bool first_pass) {
-    for (std::uint32_t i : s.particle) s.gx[i] = s.gy[i] = s.gz[i] = 0;
-    for (std::size_t c = 0; c < s.clusters(); ++c) {
-        double centre[3];
-        Mat3 apq;
-        fit(x, s, c, centre, apq);
-        extract_rotation(apq, s.rot[c], kRotationIterations);
-        const Mat3 r = to_matrix(s.rot[c]);
-        for (std::uint32_t k = s.begin[c]; k < s.begin[c + 1]; ++k) {
-            const Vec3 g = r * s.q[k];
-            const std::uint32_t i = s.member[k];
-            const double sh = s.share[k];
-            s.gx[i] += sh * (centre[0] + g.x), s.gy[i] += sh * (centre[1] + g.y), s.gz[i] += sh * (centre[2] + g.z);
+void index_shape_matching(ShapeMatchArrays& s, std::size_t world_particles) {
+    std::vector<std::uint32_t> index(world_particles, UINT32_MAX);
+    for (std::uint32_t k = 0; k < s.particle.size(); ++k) index[s.particle[k]] = k;
+    s.slot_begin.assign(s.particle.size() + 1, 0);
+    for (std::uint32_t i : s.member) ++s.slot_begin[index[i] + 1];
+    for (std::size_t k = 0; k < s.particle.size(); ++k) s.slot_begin[k + 1] += s.slot_begin[k];
+    s.slots.resize(s.member.size());
+    std::vector<std::uint32_t> fill(s.slot_begin.begin(), s.slot_begin.end() - 1);
+    for (std::uint32_t m = 0; m < s.member.size(); ++m) s.slots[fill[index[s.member[m]]]++] = m;
+    s.slot_goal.resize(3 * s.member.size());
+    s.flowed_flag.assign(s.clusters(), 0);
+}
+
+void project_shape_matching(P4* x, ShapeMatchArrays& s, float h, int passes, bool first_pass, TaskExecutor* exec) {
+    SerialExecutor serial;
+    TaskExecutor& ex = exec ? *exec : serial;
+    // Each cluster writes its members' goals into their own slots...
+    ex.parallel_for(s.clusters(), kClusterGrain, [&](std::size_t cb, std::size_t ce) {
+        for (std::size_t c = cb; c < ce; ++c) {
+            double centre[3];
+            Mat3 apq;
+            fit(x, s, c, centre, apq);
+            extract_rotation(apq, s.rot[c], kRotationIterations);
+            const Mat3 r = to_matrix(s.rot[c]);
+            for (std::uint32_t k = s.begin[c]; k < s.begin[c + 1]; ++k) {
+                const Vec3 g = r * s.q[k];
+                s.slot_goal[3 * k] = centre[0] + g.x, s.slot_goal[3 * k + 1] = centre[1] + g.y, s.slot_goal[3 * k + 2] = centre[2] + g.z;
+            }
         }
+    });
+    if (first_pass && s.damping_h != h) {
+        for (std::size_t j = 0; j < s.damping.size(); ++j)
+            s.damping_z[j] = float(1 - std::exp(-2.0 * s.damping[j] * std::sqrt(double(s.omega2[j])) * h));
+        s.damping_h = h;
     }
+    // ... and each particle averages its slots in cluster order, whatever the worker count.
     const double h2 = double(h) * double(h);
-    for (std::size_t k = 0; k < s.particle.size(); ++k) {
-        P4& p = x[s.particle[k]];
-        if (p.w == 0) continue;
-        const double w2 = s.omega2[k];
-        // An implicit spring toward the goal: w2 h^2 / (1 + w2 h^2), 1 when rigid; or the explicit
-        // one, whose pull per second does not depend on h.
-        double f = std::isinf(w2) ? 1.0 : s.exact[k] ? std::min(1.0, w2 * h2) : w2 * h2 / (1 + w2 * h2);
-        if (passes > 1 && f < 1) f = 1 - std::pow(1 - f, 1.0 / passes);
-        const std::uint32_t i = s.particle[k];
-        p.x += f * (s.gx[i] - p.x), p.y += f * (s.gy[i] - p.y), p.z += f * (s.gz[i] - p.z);
-        if (!first_pass || !(s.damping[k] > 0)) continue;
-        // Damping of the motion relative to the goal: the offset from it resists changing, by
-        // 1 - exp(-2 zeta omega h) of its change a substep (zeta 1: critical), the same decay per
-        // second at any h.
-        if (s.damping_h != h) {
-            for (std::size_t j = 0; j < s.damping.size(); ++j)
-                s.damping_z[j] = float(1 - std::exp(-2.0 * s.damping[j] * std::sqrt(double(s.omega2[j])) * h));
-            s.damping_h = h;
+    ex.parallel_for(s.particle.size(), kParticleGrain, [&](std::size_t pb, std::size_t pe) {
+        for (std::size_t k = pb; k < pe; ++k) {
+            const std::uint32_t i = s.particle[k];
+            double gx = 0, gy = 0, gz = 0;
+            for (std::uint32_t e = s.slot_begin[k]; e < s.slot_begin[k + 1]; ++e) {
+                const std::uint32_t m = s.slots[e];
+                const double sh = s.share[m];
+                gx += sh * s.slot_goal[3 * m], gy += sh * s.slot_goal[3 * m + 1], gz += sh * s.slot_goal[3 * m + 2];
+            }
+            s.gx[i] = gx, s.gy[i] = gy, s.gz[i] = gz;
+            P4& p = x[i];
+            if (p.w == 0) continue;
+            const double w2 = s.omega2[k];
+            // An implicit spring toward the goal: w2 h^2 / (1 + w2 h^2), 1 when rigid; or the explicit
+            // one, whose pull per second does not depend on h.
+            double f = std::isinf(w2) ? 1.0 : s.exact[k] ? std::min(1.0, w2 * h2) : w2 * h2 / (1 + w2 * h2);
+            if (passes > 1 && f < 1) f = 1 - std::pow(1 - f, 1.0 / passes);
+            p.x += f * (s.gx[i] - p.x), p.y += f * (s.gy[i] - p.y), p.z += f * (s.gz[i] - p.z);
+            if (!first_pass || !(s.damping[k] > 0)) continue;
+            // Damping of the motion relative to the goal: the offset from it resists changing, by
+            // 1 - exp(-2 zeta omega h) of its change a substep (zeta 1: critical), the same decay per
+            // second at any h.
+            const double z = s.damping_z[k];
+            const Vec3 d{float(s.gx[i] - p.x), float(s.gy[i] - p.y), float(s.gz[i] - p.z)};
+            const Vec3 change = d - s.offset[k];
+            p.x += z * change.x, p.y += z * change.y, p.z += z * change.z;
+            s.offset[k] = {float(s.gx[i] - p.x), float(s.gy[i] - p.y), float(s.gz[i] - p.z)};
         }
-        const double z = s.damping_z[k];
-        const Vec3 d{float(s.gx[i] - p.x), float(s.gy[i] - p.y), float(s.gz[i] - p.z)};
-        const Vec3 change = d - s.offset[k];
-        p.x += z * change.x, p.y += z * change.y, p.z += z * change.z;
-        s.offset[k] = {float(s.gx[i] - p.x), float(s.gy[i] - p.y), float(s.gz[i] - p.z)};
-    }
+    });
 }
 
 // Free flow: the strain is the members' rms offset from the cluster's fit over their rms rest
@@ -170,41 +196,49 @@ bool free_plastic_flow(const P4* x, ShapeMatchArrays& s, std::size_t c, float h)
     return true;
 }
 
-void shape_matching_plasticity(const P4* x, ShapeMatchArrays& s, float h, std::vector<std::uint32_t>* flowed) {
-    if (flowed) flowed->clear();
-    for (std::size_t c = 0; c < s.clusters(); ++c) {
-        const float y = s.yield[c];
-        if (!std::isfinite(y)) continue;
-        if (!s.free_flow.empty() && s.free_flow[c]) {
-            if (free_plastic_flow(x, s, c, h) && flowed) flowed->push_back(std::uint32_t(c));
-            continue;
-        }
-        if (s.aqq_inv[c].m[0][0] == 0) continue;
-        double centre[3];
-        Mat3 apq;
-        fit(x, s, c, centre, apq);
-        extract_rotation(apq, s.rot[c], kRotationIterations);
-        // Elastic strain S = R^T A - I (symmetrised), A = A_pq A_qq^-1 the best linear fit.
-        Mat3 strain = transpose(to_matrix(s.rot[c])) * (apq * s.aqq_inv[c]);
-        for (int i = 0; i < 3; ++i) strain.m[i][i] -= 1;
-        strain = Mat3{{{strain.m[0][0], 0.5f * (strain.m[0][1] + strain.m[1][0]), 0.5f * (strain.m[0][2] + strain.m[2][0])},
-                       {0.5f * (strain.m[0][1] + strain.m[1][0]), strain.m[1][1], 0.5f * (strain.m[1][2] + strain.m[2][1])},
-                       {0.5f * (strain.m[0][2] + strain.m[2][0]), 0.5f * (strain.m[1][2] + strain.m[2][1]), strain.m[2][2]}}};
-        const float e = frobenius(strain);
-        if (!(e > y)) continue;
-        // The excess over yield flows: all of it at once, or 1 - exp(-creep h) of it.
-        const float rate = s.creep_rate[c];
-        const float flow = (1 - y / e) * (rate > 0 ? 1 - std::exp(-rate * h) : 1.0f);
-        Mat3 sp = s.sp[c];
-        for (int i = 0; i < 3; ++i)
-            for (int j = 0; j < 3; ++j) sp.m[i][j] += flow * strain.m[i][j];
-        const float n = frobenius(sp), mx = s.max_plastic[c];
-        if (n > mx)
-            for (auto& row : sp.m)
-                for (float& v : row) v *= mx / n;
-        s.sp[c] = sp;
-        shape_matching_rest(s, c);
-        if (flowed) flowed->push_back(std::uint32_t(c));
+// One cluster's plastic flow (each writes only its own rest shape); whether it flowed.
+bool plastic_flow(const P4* x, ShapeMatchArrays& s, std::size_t c, float h) {
+    const float y = s.yield[c];
+    if (!std::isfinite(y)) return false;
+    if (!s.free_flow.empty() && s.free_flow[c]) return free_plastic_flow(x, s, c, h);
+    if (s.aqq_inv[c].m[0][0] == 0) return false;
+    double centre[3];
+    Mat3 apq;
+    fit(x, s, c, centre, apq);
+    extract_rotation(apq, s.rot[c], kRotationIterations);
+    // Elastic strain S = R^T A - I (symmetrised), A = A_pq A_qq^-1 the best linear fit.
+    Mat3 strain = transpose(to_matrix(s.rot[c])) * (apq * s.aqq_inv[c]);
+    for (int i = 0; i < 3; ++i) strain.m[i][i] -= 1;
+    strain = Mat3{{{strain.m[0][0], 0.5f * (strain.m[0][1] + strain.m[1][0]), 0.5f * (strain.m[0][2] + strain.m[2][0])},
+                   {0.5f * (strain.m[0][1] + strain.m[1][0]), strain.m[1][1], 0.5f * (strain.m[1][2] + strain.m[2][1])},
+                   {0.5f * (strain.m[0][2] + strain.m[2][0]), 0.5f * (strain.m[1][2] + strain.m[2][1]), strain.m[2][2]}}};
+    const float e = frobenius(strain);
+    if (!(e > y)) return false;
+    // The excess over yield flows: all of it at once, or 1 - exp(-creep h) of it.
+    const float rate = s.creep_rate[c];
+    const float flow = (1 - y / e) * (rate > 0 ? 1 - std::exp(-rate * h) : 1.0f);
+    Mat3 sp = s.sp[c];
+    for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 3; ++j) sp.m[i][j] += flow * strain.m[i][j];
+    const float n = frobenius(sp), mx = s.max_plastic[c];
+    if (n > mx)
+        for (auto& row : sp.m)
+            for (float& v : row) v *= mx / n;
+    s.sp[c] = sp;
+    shape_matching_rest(s, c);
+    return true;
+}
+
+
+void shape_matching_plasticity(const P4* x, ShapeMatchArrays& s, float h, std::vector<std::uint32_t>* flowed, TaskExecutor* exec) {
+    SerialExecutor serial;
+    (exec ? *exec : serial).parallel_for(s.clusters(), kClusterGrain, [&](std::size_t cb, std::size_t ce) {
+        for (std::size_t c = cb; c < ce; ++c) s.flowed_flag[c] = plastic_flow(x, s, c, h);
+    });
+    if (flowed) {
+        flowed->clear();
+        for (std::uint32_t c = 0; c < s.clusters(); ++c)
+            if (s.flowed_flag[c]) flowed->push_back(c);
     }
 }
 

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "core/particles.h"
+#include "pbdeform/executor.h"
 #include "pbdeform/math.h"
 
 namespace pbdeform::constraints {
@@ -31,6 +32,11 @@ struct ShapeMatchArrays {
     std::vector<std::uint8_t> free_flow;  // 1: the rest offsets flow member by member (empty: none)
     // Particles that some cluster holds, once each, with their pull omega^2 (1/s^2; +inf rigid).
     std::vector<std::uint32_t> particle;
+    // Per entry of `particle`: its member slots [slot_begin[k], slot_begin[k + 1]) in `slots`, in
+    // cluster order (index_shape_matching); each slot's goal (3 doubles) written by its cluster.
+    std::vector<std::uint32_t> slot_begin{0}, slots;
+    std::vector<double> slot_goal;
+    std::vector<std::uint8_t> flowed_flag;  // per cluster, scratch of the plasticity pass
     std::vector<float> omega2;
     std::vector<std::uint8_t> exact;  // 1: pull min(1, omega^2 h^2) (a frequency), 0: implicit
     std::vector<float> damping;       // damping ratio of the pull (exact only; 0: none)
@@ -53,10 +59,17 @@ void shape_matching_rest(ShapeMatchArrays& s, std::size_t cluster);
 // One projection of every cluster, substep length h, one of `passes` in the substep: each pass
 // pulls 1 - (1 - f)^(1 / passes) of the way, so the substep pulls f whatever the iterations.
 // The first pass of a substep also damps the motion relative to the goal (ShapeMatchArrays::damping).
-void project_shape_matching(P4* x, ShapeMatchArrays& s, float h, int passes = 1, bool first_pass = true);
+// Clusters in parallel, then particles in parallel (exec; nullptr: serial): the same result for
+// any worker count.
+void project_shape_matching(P4* x, ShapeMatchArrays& s, float h, int passes = 1, bool first_pass = true,
+                            TaskExecutor* exec = nullptr);
+
+// Rebuilds the particle -> slot index and the scratch after clusters were appended.
+void index_shape_matching(ShapeMatchArrays& s, std::size_t world_particles);
 
 // After a substep's projection: plastic flow of the clusters' rest shapes; the clusters that
 // flowed are listed in `flowed` (cleared first; reserved by the caller) when it is given.
-void shape_matching_plasticity(const P4* x, ShapeMatchArrays& s, float h, std::vector<std::uint32_t>* flowed = nullptr);
+void shape_matching_plasticity(const P4* x, ShapeMatchArrays& s, float h, std::vector<std::uint32_t>* flowed = nullptr,
+                               TaskExecutor* exec = nullptr);
 
 }  // namespace pbdeform::constraints

@@ -210,6 +210,7 @@ void MaterialState::append_clusters(constraints::ShapeMatchArrays& out, const st
         }
     out.gx.resize(world_particles), out.gy.resize(world_particles), out.gz.resize(world_particles);
     out.damping_z.resize(out.damping.size()), out.damping_h = -1;
+    constraints::index_shape_matching(out, world_particles);
 }
 
 // Which member slots hold each particle, in both levels, and each fine slot's cluster: the map
@@ -377,8 +378,8 @@ void MaterialState::project(P4* x, TaskExecutor& exec, float h, bool with_lambda
         for (auto c = colour_order.rbegin(); c != colour_order.rend(); ++c) sweep(*c);
     else
         for (std::uint32_t c : colour_order) sweep(c);
-    if (!backward && sm.clusters() > 0) constraints::project_shape_matching(x, sm, h, passes, pass == 0);
-    if (!backward && sm_coarse.clusters() > 0) constraints::project_shape_matching(x, sm_coarse, h, passes, pass == 0);
+    if (!backward && sm.clusters() > 0) constraints::project_shape_matching(x, sm, h, passes, pass == 0, &exec);
+    if (!backward && sm_coarse.clusters() > 0) constraints::project_shape_matching(x, sm_coarse, h, passes, pass == 0, &exec);
     if (!backward) ++pass;
 }
 
@@ -395,7 +396,7 @@ void MaterialState::after_substep(const P4* x, TaskExecutor& exec, float h) {
         });
     }
     if (sm.clusters() > 0) {
-        constraints::shape_matching_plasticity(x, sm, h, &flowed);
+        constraints::shape_matching_plasticity(x, sm, h, &flowed, &exec);
         follow_plastic_flow();
     }
 }
