@@ -175,20 +175,6 @@ std::optional<io::Scene> load_or_report(const std::string& path, const std::vect
     }
 }
 
-// io::make_world with the bodies added in one batch (World::add_bodies), so a scene of
-// many bodies builds in time linear in their number.
-World make_world_batched(const io::Scene& scene) {
-    WorldSettings ws;
-    ws.substeps = scene.solver.substeps;
-    ws.iterations = scene.solver.iterations;
-    ws.gravity = scene.solver.gravity;
-    ws.sweep = scene.solver.sweep;
-    ws.seed = scene.solver.seed;
-    World world(ws);
-    world.add_bodies(scene.bodies);
-    for (const auto& c : scene.colliders) world.add_collider(c.settings);
-    return world;
-}
 
 // Memory the process may still take (bytes): the least of what the system has available,
 // the cgroup's limit and the address-space limit; nullopt when none is known.
@@ -242,7 +228,7 @@ bool fits_in_memory(const io::Scene& scene, const std::string& path) {
 std::optional<World> build(const io::Scene& scene, const std::string& path) {
     if (!fits_in_memory(scene, path)) return std::nullopt;
     try {
-        return make_world_batched(scene);
+        return io::make_world(scene);
     } catch (const std::bad_alloc&) {
         std::cerr << cli::printable(path) << ": /bodies: the scene needs more memory than this machine can give (out of memory building it)\n";
         return std::nullopt;

@@ -1,4 +1,4 @@
-// What `pbdeform run` writes, and how (issue 19): every output goes to a temporary name in
+// What `pbdeform run` writes, and how: every output goes to a temporary name in
 // its own folder and is renamed into place only when complete, every write is checked, and
 // SIGINT / SIGTERM ask the run to stop at the end of a frame rather than kill it mid-file.
 #pragma once
@@ -20,48 +20,12 @@
 #include <type_traits>
 #include <vector>
 
+#include "pbdeform/scene.h"
+
 namespace pbdeform::cli {
 
-// A message part as one line of valid UTF-8: control characters and bytes that are not
-// UTF-8 escaped (\n, \t, \u00XX, \xNN), as the scene loader writes its messages.
-inline std::string printable(std::string_view s) {
-    std::string out;
-    out.reserve(s.size());
-    const auto b = [&](std::size_t k) { return static_cast<unsigned char>(s[k]); };
-    const auto sequence = [&](std::size_t i) -> std::size_t {
-        const unsigned char c = b(i);
-        const std::size_t n = c >= 0xc2 && c <= 0xdf ? 2 : c >= 0xe0 && c <= 0xef ? 3 : c >= 0xf0 && c <= 0xf4 ? 4 : 0;
-        if (n == 0 || i + n > s.size()) return 0;
-        for (std::size_t k = 1; k < n; ++k)
-            if ((b(i + k) & 0xc0) != 0x80) return 0;
-        const unsigned char c1 = b(i + 1);
-        if ((c == 0xe0 && c1 < 0xa0) || (c == 0xed && c1 > 0x9f) || (c == 0xf0 && c1 < 0x90) || (c == 0xf4 && c1 > 0x8f))
-            return 0;
-        return n;
-    };
-    for (std::size_t i = 0; i < s.size();) {
-        const unsigned char c = b(i);
-        char hex[8];
-        if (c == '\n') out += "\\n";
-        else if (c == '\r') out += "\\r";
-        else if (c == '\t') out += "\\t";
-        else if (c < 0x20 || c == 0x7f) {
-            std::snprintf(hex, sizeof hex, "\\u%04x", unsigned(c));
-            out += hex;
-        } else if (c < 0x80) {
-            out += char(c);
-        } else if (const std::size_t n = sequence(i)) {
-            out.append(s.substr(i, n));
-            i += n;
-            continue;
-        } else {
-            std::snprintf(hex, sizeof hex, "\\x%02x", unsigned(c));
-            out += hex;
-        }
-        ++i;
-    }
-    return out;
-}
+// A message part as one line of valid UTF-8, as the scene loader writes its messages.
+inline std::string printable(std::string_view s) { return io::printable(s); }
 inline std::string printable(const std::string& s) { return printable(std::string_view(s)); }
 inline std::string printable(const char* s) { return printable(std::string_view(s)); }
 template <class Path, class = std::enable_if_t<std::is_same_v<Path, std::filesystem::path>>>

@@ -87,6 +87,11 @@ struct SceneLimits {
     std::string outside_hint;  // appended to the message that refuses a file outside them
 };
 
+// A message part as one line of valid UTF-8: control characters written as escapes (`\n`,
+// `\t`, `\u00XX`) and bytes that are not well-formed UTF-8 as `\xNN`, as the loader writes its
+// messages.
+std::string printable(std::string_view s);
+
 // Reads and parses a scene file; a file that is not a regular file (a FIFO, a device, a
 // folder) or is larger than limits.max_file_bytes is refused before it is read.
 SceneResult load_scene(const std::filesystem::path& file, const SceneLimits& limits = {});

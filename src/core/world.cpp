@@ -34,7 +34,7 @@ std::uint64_t splitmix64(std::uint64_t& s) {
 
 [[noreturn]] void fail(const std::string& what) { throw std::invalid_argument(what); }
 
-// The rigid-contact scratch at its largest, so step() never grows it (issue 8: no
+// The rigid-contact scratch at its largest, so step() never grows it (no
 // allocation in step): a particle-rigid record per particle and rigid body, up to 8 corner
 // records per rigid body and fixed collider, every particle a candidate.
 void reserve_rigid_scratch(World::State& s) {
@@ -69,7 +69,7 @@ void World::State::rebuild_adjacency() {
     any_pairs = self || colliding > 1;
 }
 
-// Domains (issue 8): the particles are cut into `link_domains` contiguous index ranges and
+// Domains: the particles are cut into `link_domains` contiguous index ranges and
 // a link whose ends lie in one range belongs to that domain; the links joining two ranges
 // are the cross links. Domains share no particle, so each sweeps all its colours with no
 // hand-over between colours, and the sweep order (domains, then cross links, each colour

@@ -47,7 +47,7 @@ namespace {
     throw MeshError(path.string() + ": " + what);
 }
 
-// ---- What may be read (issue 19) ----
+// ---- What may be read ----
 
 const MeshReadPolicy kAnywhere{};
 thread_local const MeshReadPolicy* g_policy = nullptr;

@@ -53,50 +53,7 @@ struct Keys {
     std::initializer_list<std::pair<const char*, const char*>> later = {};
 };
 
-// A problem is one line: control characters (from keys, strings or the file name) are
-// written as escapes, so a key with a newline in it cannot split a line.
-// Bytes that are not UTF-8 (a file name, or what the JSON parser last read) are written
-// as \xNN, so a message is always valid UTF-8 and a terminal shows what was there.
-std::string one_line(const std::string& s) {
-    std::string out;
-    out.reserve(s.size());
-    // The length of the well-formed UTF-8 sequence at i (RFC 3629: no overlong forms, no
-    // surrogates, nothing past U+10FFFF), 0 when there is none.
-    const auto sequence = [&](std::size_t i) -> std::size_t {
-        const auto b = [&](std::size_t k) { return static_cast<unsigned char>(s[k]); };
-        const unsigned char c = b(i);
-        std::size_t n = c >= 0xc2 && c <= 0xdf ? 2 : c >= 0xe0 && c <= 0xef ? 3 : c >= 0xf0 && c <= 0xf4 ? 4 : 0;
-        if (n == 0 || i + n > s.size()) return 0;
-        for (std::size_t k = 1; k < n; ++k)
-            if ((b(i + k) & 0xc0) != 0x80) return 0;
-        const unsigned char c1 = b(i + 1);
-        if ((c == 0xe0 && c1 < 0xa0) || (c == 0xed && c1 > 0x9f) || (c == 0xf0 && c1 < 0x90) || (c == 0xf4 && c1 > 0x8f))
-            return 0;
-        return n;
-    };
-    for (std::size_t i = 0; i < s.size();) {
-        const unsigned char c = static_cast<unsigned char>(s[i]);
-        char hex[8];
-        if (c == '\n') out += "\\n";
-        else if (c == '\r') out += "\\r";
-        else if (c == '\t') out += "\\t";
-        else if (c < 0x20 || c == 0x7f) {
-            std::snprintf(hex, sizeof hex, "\\u%04x", unsigned(c));
-            out += hex;
-        } else if (c < 0x80) {
-            out += char(c);
-        } else if (const std::size_t n = sequence(i)) {
-            out.append(s, i, n);
-            i += n;
-            continue;
-        } else {
-            std::snprintf(hex, sizeof hex, "\\x%02x", unsigned(c));
-            out += hex;
-        }
-        ++i;
-    }
-    return out;
-}
+std::string one_line(const std::string& s) { return printable(s); }
 
 class Reader {
 public:
@@ -967,6 +924,51 @@ std::string syntax_error(const std::string& file, const std::string_view text, s
 
 }  // namespace
 
+// A problem is one line: control characters (from keys, strings or the file name) are
+// written as escapes, so a key with a newline in it cannot split a line.
+// Bytes that are not UTF-8 (a file name, or what the JSON parser last read) are written
+// as \xNN, so a message is always valid UTF-8 and a terminal shows what was there.
+std::string printable(std::string_view s) {
+    std::string out;
+    out.reserve(s.size());
+    // The length of the well-formed UTF-8 sequence at i (RFC 3629: no overlong forms, no
+    // surrogates, nothing past U+10FFFF), 0 when there is none.
+    const auto sequence = [&](std::size_t i) -> std::size_t {
+        const auto b = [&](std::size_t k) { return static_cast<unsigned char>(s[k]); };
+        const unsigned char c = b(i);
+        std::size_t n = c >= 0xc2 && c <= 0xdf ? 2 : c >= 0xe0 && c <= 0xef ? 3 : c >= 0xf0 && c <= 0xf4 ? 4 : 0;
+        if (n == 0 || i + n > s.size()) return 0;
+        for (std::size_t k = 1; k < n; ++k)
+            if ((b(i + k) & 0xc0) != 0x80) return 0;
+        const unsigned char c1 = b(i + 1);
+        if ((c == 0xe0 && c1 < 0xa0) || (c == 0xed && c1 > 0x9f) || (c == 0xf0 && c1 < 0x90) || (c == 0xf4 && c1 > 0x8f))
+            return 0;
+        return n;
+    };
+    for (std::size_t i = 0; i < s.size();) {
+        const unsigned char c = static_cast<unsigned char>(s[i]);
+        char hex[8];
+        if (c == '\n') out += "\\n";
+        else if (c == '\r') out += "\\r";
+        else if (c == '\t') out += "\\t";
+        else if (c < 0x20 || c == 0x7f) {
+            std::snprintf(hex, sizeof hex, "\\u%04x", unsigned(c));
+            out += hex;
+        } else if (c < 0x80) {
+            out += char(c);
+        } else if (const std::size_t n = sequence(i)) {
+            out.append(s.substr(i, n));
+            i += n;
+            continue;
+        } else {
+            std::snprintf(hex, sizeof hex, "\\x%02x", unsigned(c));
+            out += hex;
+        }
+        ++i;
+    }
+    return out;
+}
+
 SceneResult parse_scene(std::string_view text, const std::string& file, const std::filesystem::path& base_dir,
                         const SceneLimits& limits) {
     SceneResult result;
@@ -1181,17 +1183,17 @@ SceneResult parse_scene(std::string_view text, const std::string& file, const st
             it->erase("threads");
             if (it->empty()) normal.erase("solver");
         }
-        std::vector<json*> todo{&normal};
-        while (!todo.empty()) {
-            json* j = todo.back();
-            todo.pop_back();
+        std::vector<json*> pending{&normal};
+        while (!pending.empty()) {
+            json* j = pending.back();
+            pending.pop_back();
             if (j->is_object()) {
                 for (auto it = j->begin(); it != j->end();) {
                     if (!it.key().empty() && it.key()[0] == '_') it = j->erase(it);
-                    else todo.push_back(&*it), ++it;
+                    else pending.push_back(&*it), ++it;
                 }
             } else if (j->is_array()) {
-                for (auto& e : *j) todo.push_back(&e);
+                for (auto& e : *j) pending.push_back(&e);
             }
         }
         const std::string text_normal = normal.dump();
