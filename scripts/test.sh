@@ -27,10 +27,11 @@ fi
 cmake --build build-asan -j "$jobs"
 # alloc_dealloc_mismatch=0: clang 14 with GCC 12's libstdc++ reports std::stable_sort's
 # temporary buffer (operator new, freed by free) as a mismatch, a toolchain false positive.
-# The four slowest physics runs (0.5-2.5 minutes each under the sanitizers, the same code as
+# The slowest physics runs (0.5-2.5 minutes each under the sanitizers, the same code as
 # shorter tests) are left to the Release run, to keep this script under 20 minutes.
 slow='Tets\.StiffBlockStableInEverySweepOrder|Tets\.CantileverFollowsEulerBernoulli|Tets\.PlasticSlabKeepsADent'
 slow="$slow|StiffLattice\.SweepOrderIsStableInFallAndRest|Material\.ModelsHoldTheirShapeAtTenSubsteps|Material\.CoarseAndLargeModelsHoldTheirShape"
+slow="$slow|Material\.DentsDoNotFollowTheBudget"
 # Tests that bound the command's address space or measure its memory growth: the sanitizers'
 # shadow memory makes both meaningless (they run in the Release pass).
 slow="$slow|CliRobustness\.ResourceLimitsAreBadInput|CliRobustness\.GltfIsStreamed"
