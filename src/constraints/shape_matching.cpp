@@ -128,7 +128,6 @@ void project_shape_matching(P4* x, ShapeMatchArrays& s, float h, int passes, boo
                 const double sh = s.share[m];
                 gx += sh * s.slot_goal[3 * m], gy += sh * s.slot_goal[3 * m + 1], gz += sh * s.slot_goal[3 * m + 2];
             }
-            s.gx[i] = gx, s.gy[i] = gy, s.gz[i] = gz;
             P4& p = x[i];
             if (p.w == 0) continue;
             const double w2 = s.omega2[k];
@@ -136,16 +135,16 @@ void project_shape_matching(P4* x, ShapeMatchArrays& s, float h, int passes, boo
             // one, whose pull per second does not depend on h.
             double f = std::isinf(w2) ? 1.0 : s.exact[k] ? std::min(1.0, w2 * h2) : w2 * h2 / (1 + w2 * h2);
             if (passes > 1 && f < 1) f = 1 - std::pow(1 - f, 1.0 / passes);
-            p.x += f * (s.gx[i] - p.x), p.y += f * (s.gy[i] - p.y), p.z += f * (s.gz[i] - p.z);
+            p.x += f * (gx - p.x), p.y += f * (gy - p.y), p.z += f * (gz - p.z);
             if (!first_pass || !(s.damping[k] > 0)) continue;
             // Damping of the motion relative to the goal: the offset from it resists changing, by
             // 1 - exp(-2 zeta omega h) of its change a substep (zeta 1: critical), the same decay per
             // second at any h.
             const double z = s.damping_z[k];
-            const Vec3 d{float(s.gx[i] - p.x), float(s.gy[i] - p.y), float(s.gz[i] - p.z)};
+            const Vec3 d{float(gx - p.x), float(gy - p.y), float(gz - p.z)};
             const Vec3 change = d - s.offset[k];
             p.x += z * change.x, p.y += z * change.y, p.z += z * change.z;
-            s.offset[k] = {float(s.gx[i] - p.x), float(s.gy[i] - p.y), float(s.gz[i] - p.z)};
+            s.offset[k] = {float(gx - p.x), float(gy - p.y), float(gz - p.z)};
         }
     });
 }

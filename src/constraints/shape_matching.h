@@ -43,8 +43,6 @@ struct ShapeMatchArrays {
     std::vector<Vec3> offset;         // goal - position after the last substep's first pass (state)
     std::vector<float> damping_z;     // derived: the damping's share a substep of length damping_h
     float damping_h = -1;
-    // Scratch per world particle: the averaged goal.
-    std::vector<double> gx, gy, gz;
 
     std::size_t clusters() const { return begin.size() - 1; }
 };

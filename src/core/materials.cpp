@@ -208,7 +208,6 @@ void MaterialState::append_clusters(constraints::ShapeMatchArrays& out, const st
             out.particle.push_back(first + i), out.omega2.push_back(omega2), out.exact.push_back(exact);
             out.damping.push_back(exact ? damping : 0.0f), out.offset.push_back({0, 0, 0});
         }
-    out.gx.resize(world_particles), out.gy.resize(world_particles), out.gz.resize(world_particles);
     out.damping_z.resize(out.damping.size()), out.damping_h = -1;
     constraints::index_shape_matching(out, world_particles);
 }
