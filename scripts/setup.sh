@@ -17,6 +17,10 @@ packages=(
   clang-14 libclang-rt-14-dev
   # the API documentation (target pbdeform_docs, ctest test doxygen)
   doxygen
+  # `pbdeform --help` (CLI11), the demo's video (ffmpeg)
+  libcli11-dev ffmpeg
+  # the bindings: Python (pybind11, NumPy; matplotlib draws the sweep's plot), C# under Mono
+  pybind11-dev python3-dev python3-numpy python3-matplotlib mono-mcs mono-runtime
 )
 
 missing=()
