@@ -14,5 +14,8 @@ int cmd_render(int argc, char** argv);
 
 extern const char* const kPlotUsage;
 extern const char* const kRenderUsage;
+// One line each for `pbdeform --help`.
+extern const char* const kPlotAbout;
+extern const char* const kRenderAbout;
 
 }  // namespace pbdeform::cli

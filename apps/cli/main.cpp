@@ -28,6 +28,8 @@
 #include "pbdeform/world.h"
 
 #include "commands.h"
+#include "glb_export.h"
+#include "options.h"
 #include "run_output.h"
 
 namespace fs = std::filesystem;
@@ -39,24 +41,15 @@ namespace {
 constexpr int kBadInput = 2;
 constexpr int kRunFailure = 1;
 
+// The short form after a bad-usage line; `pbdeform --help` and `pbdeform COMMAND --help` say more.
 const char* kUsage =
     "usage: pbdeform run SCENE.json --out DIR [--duration S] [--threads N] [--obj-every K] [--gltf FILE] [--quiet]\n"
     "                    [--snapshot-at T FILE] [--restore FILE] [--allow-outside PATH]...\n"
-    "         --obj-every K  every K-th frame DIR/frames/NNNNN.obj: skinned meshes, else particles and links\n"
-    "         --gltf FILE    a .glb morph-target animation of the skinned meshes (every frame, or\n"
-    "                        every K-th with --obj-every K)\n"
-    "         --snapshot-at T FILE  saves the complete state at sim time T (to the nearest frame)\n"
-    "         --restore FILE        starts from a saved state (the same scene): continuing gives\n"
-    "                               the same results, bit for bit, as never having stopped\n"
-    "         --allow-outside PATH  mesh files (and their glTF buffers) may come from PATH too, not\n"
-    "                               only from the scene file's folder and below\n"
-    "         Outputs appear whole or not at all (written to temporary names, then renamed;\n"
-    "         summary.json last). SIGINT / SIGTERM stop at the end of a frame: the outputs of the\n"
-    "         frames done are written, summary \"interrupted\": true, exit 130 / 143.\n"
     "       pbdeform validate SCENE.json [--allow-outside PATH]...\n"
-    "       pbdeform render SCENE.json --out DIR [--width W] [--height H] [--every K] [--duration S] [--mp4] [--strip FILE]\n"
+    "       pbdeform render SCENE.json --out DIR [--width W] [--height H] [--every K] [--duration S] [--mp4 [FILE.mp4]]\n"
+    "                       [--strip FILE.png] [--camera EX,EY,EZ,TX,TY,TZ] [--fov DEG] [--follow BODY] [--view V] [--dots]\n"
     "       pbdeform plot DIR [--out FILE]\n"
-    "       pbdeform --version\n";
+    "       pbdeform --version | --help | COMMAND --help\n";
 
 int usage_error(const std::string& what) {
     std::cerr << "pbdeform: " << what << "\n" << kUsage;
@@ -87,70 +80,79 @@ struct RunArgs {
 constexpr double kMaxDuration = 1e6;
 constexpr double kMaxFrames = 1e8;
 
-template <class T>
-bool parse_value(const std::string& s, T& out) {
-    auto r = std::from_chars(s.data(), s.data() + s.size(), out);
-    return r.ec == std::errc() && r.ptr == s.data() + s.size();
-}
+const char* const kRunAbout = "simulate a scene and write summary.json, final.json, stats.csv (and frames, a .glb, a snapshot)";
+const char* const kValidateAbout = "check a scene without running it: load it, build the world, bind the skins, report coverage";
 
 std::optional<int> parse_run_args(int argc, char** argv, RunArgs& a) {
-    for (int i = 2; i < argc; ++i) {
-        std::string k = argv[i];
-        auto value = [&](const char* name) -> std::optional<std::string> {
-            if (i + 1 >= argc) return std::nullopt;
-            (void)name;
-            return std::string(argv[++i]);
-        };
-        if (k == "--out") {
-            auto v = value("--out");
-            if (!v) return usage_error("--out needs a directory");
-            a.out = *v;
-        } else if (k == "--duration") {
-            auto v = value("--duration");
-            double d;
-            if (!v || !parse_value(*v, d) || !(d >= 0) || !(d <= kMaxDuration))
-                return usage_error("--duration needs a number of seconds in [0, 1e6]");
-            a.duration = d;
-        } else if (k == "--threads") {
-            auto v = value("--threads");
-            int n;
-            if (!v || !parse_value(*v, n) || n < 0) return usage_error("--threads needs an integer >= 0 (0: all cores)");
-            a.threads = n;
-        } else if (k == "--obj-every") {
-            auto v = value("--obj-every");
-            int n;
-            if (!v || !parse_value(*v, n) || n < 1) return usage_error("--obj-every needs an integer >= 1");
-            a.obj_every = n;
-        } else if (k == "--gltf") {
-            auto v = value("--gltf");
-            if (!v || v->empty()) return usage_error("--gltf needs a file name");
-            a.gltf = *v;
-        } else if (k == "--snapshot-at") {
-            auto t = value("--snapshot-at");
-            auto f = value("--snapshot-at");
-            double d;
-            if (!t || !parse_value(*t, d) || !(d >= 0) || !std::isfinite(d) || !f || f->empty())
-                return usage_error("--snapshot-at needs a sim time in seconds >= 0 and a file name");
-            a.snapshot_at = d;
-            a.snapshot_file = *f;
-        } else if (k == "--restore") {
-            auto v = value("--restore");
-            if (!v || v->empty()) return usage_error("--restore needs a snapshot file");
-            a.restore = *v;
-        } else if (k == "--allow-outside") {
-            auto v = value("--allow-outside");
-            if (!v || v->empty()) return usage_error("--allow-outside needs a folder or file");
-            a.allow_outside.push_back(*v);
-        } else if (k == "--quiet") {
-            a.quiet = true;
-        } else if (!k.empty() && k[0] == '-') {
-            return usage_error("unknown option " + cli::printable(k));
-        } else if (a.scene.empty()) {
-            a.scene = k;
-        } else {
-            return usage_error("more than one scene given: " + cli::printable(a.scene) + " and " + cli::printable(k));
-        }
+    std::string duration, threads, obj_every;
+    std::vector<std::string> snapshot;
+    CLI::App app{kRunAbout, "pbdeform run"};
+    app.add_option("scene", a.scene, "the scene file (JSON)")->type_name("SCENE.json");
+    app.add_option("--out", a.out, "the output folder (required); a rerun into it replaces the previous run's files and frames")
+        ->type_name("DIR");
+    app.add_option("--duration", duration, "the simulated end time in s, 0 to 1e6, instead of the scene's")->type_name("S");
+    app.add_option("--threads", threads, "worker threads (0: all cores), instead of solver.threads; results are the same for any")
+        ->type_name("N");
+    app.add_option("--obj-every", obj_every, "every K-th frame as DIR/frames/NNNNN.obj: skinned meshes, else particles and links")
+        ->type_name("K");
+    app.add_option("--gltf", a.gltf, "a .glb morph-target animation of the skinned meshes (every frame, or every K-th with "
+                                     "--obj-every K), quantised and sparse")
+        ->type_name("FILE");
+    app.add_option("--snapshot-at", snapshot, "save the complete state at sim time T (to the nearest frame)")
+        ->type_name("T FILE")
+        ->expected(2);
+    app.add_option("--restore", a.restore, "start from a saved state of the same scene: continuing gives the same results, "
+                                           "bit for bit, as never having stopped")
+        ->type_name("FILE");
+    app.add_option("--allow-outside", a.allow_outside, "mesh files (and their glTF buffers) may come from PATH too, not only "
+                                                       "from the scene file's folder and below; may be repeated")
+        ->type_name("PATH");
+    app.add_flag("--quiet", a.quiet, "no progress and no report lines");
+    app.footer("Outputs appear whole or not at all (written to temporary names, then renamed; summary.json last).\n"
+               "SIGINT / SIGTERM stop at the end of a frame: the outputs of the frames done are written,\n"
+               "summary \"interrupted\": true, exit 130 / 143. Progress is a bar on a terminal, plain lines otherwise.\n"
+               "Exit status: 0 done, 1 a failure while running, 2 bad input (nothing written).");
+    for (CLI::Option* o : app.get_options())
+        if (o->get_name() != "--allow-outside" && o->get_name() != "--snapshot-at")
+            o->multi_option_policy(CLI::MultiOptionPolicy::TakeLast);
+    const cli::NeedsMessages needs = {{"--out", "--out needs a directory"},
+                                      {"--duration", "--duration needs a number of seconds in [0, 1e6]"},
+                                      {"--threads", "--threads needs an integer >= 0 (0: all cores)"},
+                                      {"--obj-every", "--obj-every needs an integer >= 1"},
+                                      {"--gltf", "--gltf needs a file name"},
+                                      {"--snapshot-at", "--snapshot-at needs a sim time in seconds >= 0 and a file name"},
+                                      {"--restore", "--restore needs a snapshot file"},
+                                      {"--allow-outside", "--allow-outside needs a folder or file"}};
+    cli::Extras extras;
+    if (auto rc = cli::parse_command(app, argc, argv, needs, usage_error, extras)) return rc;
+    if (!extras.unknown_options.empty()) return usage_error("unknown option " + cli::printable(extras.unknown_options.front()));
+    if (!extras.positionals.empty())
+        return usage_error("more than one scene given: " + cli::printable(a.scene) + " and " + cli::printable(extras.positionals.front()));
+    if (app.count("--duration")) {
+        double d;
+        if (!cli::parse_number(duration, d) || !(d >= 0) || !(d <= kMaxDuration)) return usage_error(needs.at("--duration"));
+        a.duration = d;
     }
+    if (app.count("--threads")) {
+        int n;
+        if (!cli::parse_number(threads, n) || n < 0) return usage_error(needs.at("--threads"));
+        a.threads = n;
+    }
+    if (app.count("--obj-every") && !(cli::parse_number(obj_every, a.obj_every) && a.obj_every >= 1)) return usage_error(needs.at("--obj-every"));
+    if (app.count("--gltf") && a.gltf.empty()) return usage_error(needs.at("--gltf"));
+    if (app.count("--snapshot-at")) {
+        // Given more than once, the last pair counts.
+        double d;
+        if (snapshot.size() < 2) return usage_error(needs.at("--snapshot-at"));
+        const std::string& t = snapshot[snapshot.size() - 2];
+        const std::string& f = snapshot.back();
+        if (!cli::parse_number(t, d) || !(d >= 0) || !std::isfinite(d) || f.empty()) return usage_error(needs.at("--snapshot-at"));
+        a.snapshot_at = d;
+        a.snapshot_file = f;
+    }
+    if (app.count("--restore") && a.restore.empty()) return usage_error(needs.at("--restore"));
+    for (const auto& p : a.allow_outside)
+        if (p.empty()) return usage_error(needs.at("--allow-outside"));
     if (a.scene.empty()) return usage_error("no scene given");
     if (a.out.empty()) return usage_error("run needs --out DIR");
     return std::nullopt;
@@ -276,18 +278,16 @@ std::optional<std::vector<std::optional<Skin>>> bind_skins(const io::Scene& scen
 int cmd_validate(int argc, char** argv) {
     std::string file;
     std::vector<std::string> allow;
-    for (int i = 2; i < argc; ++i) {
-        const std::string k = argv[i];
-        if (k == "--allow-outside") {
-            if (i + 1 >= argc || !*argv[i + 1]) return usage_error("--allow-outside needs a folder or file");
-            allow.emplace_back(argv[++i]);
-        } else if (!file.empty() || (!k.empty() && k[0] == '-')) {
-            return usage_error("validate takes one scene file");
-        } else {
-            file = k;
-        }
-    }
-    if (file.empty()) return usage_error("validate takes one scene file");
+    CLI::App app{kValidateAbout, "pbdeform validate"};
+    app.add_option("scene", file, "the scene file (JSON)")->type_name("SCENE.json");
+    app.add_option("--allow-outside", allow, "mesh files may also come from PATH; may be repeated")->type_name("PATH");
+    app.footer("Exit status: 0 valid, 2 not (one line per problem: FILE: /json/pointer: what was expected, what was found).");
+    cli::Extras extras;
+    if (auto rc = cli::parse_command(app, argc, argv, {{"--allow-outside", "--allow-outside needs a folder or file"}}, usage_error, extras))
+        return *rc;
+    for (const auto& p : allow)
+        if (p.empty()) return usage_error("--allow-outside needs a folder or file");
+    if (!extras.unknown_options.empty() || !extras.positionals.empty() || file.empty()) return usage_error("validate takes one scene file");
     auto scene = load_or_report(file, allow);
     if (!scene) return kBadInput;
     auto world = build(*scene, file);
@@ -307,26 +307,23 @@ int cmd_validate(int argc, char** argv) {
     return 0;
 }
 
+// The run's progress: a bar on a terminal, a plain line every tenth of the run otherwise.
 class Progress {
 public:
-    Progress(bool quiet, double duration) : quiet_(quiet), duration_(duration) {}
+    Progress(bool quiet, double duration) : line_(quiet), duration_(duration) {}
     void update(double sim_t, bool last = false) {
-        if (quiet_) return;
         auto now = std::chrono::steady_clock::now();
-        if (!last && now - shown_ < std::chrono::milliseconds(200)) return;
+        if (!last && line_.tty() && now - shown_ < std::chrono::milliseconds(200)) return;
         shown_ = now;
-        double wall = std::chrono::duration<double>(now - start_).count();
-        double frac = duration_ > 0 ? std::min(1.0, sim_t / duration_) : 1.0;
-        int bar = int(frac * 30);
-        char line[160];
-        std::snprintf(line, sizeof line, "\rpbdeform: [%-30s] %3d%%  t = %.2f / %.2f s  %.2fx real time",
-                      std::string(std::size_t(bar), '#').c_str(), int(frac * 100), sim_t, duration_,
-                      wall > 0 ? sim_t / wall : 0.0);
-        std::cerr << line << (last ? "\n" : "") << std::flush;
+        const double wall = std::chrono::duration<double>(now - start_).count();
+        const double frac = duration_ > 0 ? std::min(1.0, sim_t / duration_) : 1.0;
+        char text[96];
+        std::snprintf(text, sizeof text, "t = %.2f / %.2f s  %.2fx real time", sim_t, duration_, wall > 0 ? sim_t / wall : 0.0);
+        line_.show(frac, text, last);
     }
 
 private:
-    bool quiet_;
+    cli::ProgressLine line_;
     double duration_;
     std::chrono::steady_clock::time_point start_ = std::chrono::steady_clock::now();
     std::chrono::steady_clock::time_point shown_{};
@@ -557,8 +554,8 @@ int cmd_run(int argc, char** argv) {
     const long gltf_every = a.obj_every > 0 ? a.obj_every : 1;
     if (!a.gltf.empty()) {
         const long glb_frames = (frames - start_frame) / gltf_every + 1;
-        if (glb_frames > long(GlbWriter::kMaxFrames)) {
-            std::cerr << "pbdeform: --gltf: expected at most " << GlbWriter::kMaxFrames << " frames in one .glb, this run gives "
+        if (glb_frames > long(cli::QuantisedGlbWriter::kMaxFrames)) {
+            std::cerr << "pbdeform: --gltf: expected at most " << cli::QuantisedGlbWriter::kMaxFrames << " frames in one .glb, this run gives "
                       << glb_frames << " (keep every K-th with --obj-every K)\n";
             return kBadInput;
         }
@@ -630,6 +627,16 @@ int cmd_run(int argc, char** argv) {
     std::error_code ec;
     fs::create_directories(out, ec);
     if (ec || !fs::is_directory(out)) return failed(cli::printable(out) + ": " + (ec ? ec.message() : "not a directory"));
+    // A previous run's frames go, so the folder holds this run's only; never a file the scene reads.
+    for (fs::directory_iterator it(frames_dir, ec), end; !ec && it != end; it.increment(ec)) {
+        const std::string name = it->path().filename().string();
+        if (!(name.size() > 4 && name.ends_with(".obj") && name.find_first_not_of("0123456789") == name.size() - 4)) continue;
+        const auto id = file_id(it->path());
+        if (std::any_of(inputs.begin(), inputs.end(), [&](const auto& in) { return id && in.first == *id; })) continue;
+        std::error_code rec;
+        fs::remove(it->path(), rec);
+    }
+    ec.clear();
     if (a.obj_every > 0) {
         fs::create_directories(frames_dir, ec);
         if (ec || !fs::is_directory(frames_dir))
@@ -642,7 +649,7 @@ int cmd_run(int argc, char** argv) {
     for (const fs::path& p : {out / "final.json", out / "summary.json"})
         if (fs::is_directory(p)) return failed(cli::printable(p) + ": it is a directory");
     // The glb: frames streamed into a scratch file beside it, the file built at the end.
-    std::optional<GlbWriter> glb;
+    std::optional<cli::QuantisedGlbWriter> glb;
     fs::path glb_temp;
     bool glb_direct = false;
     if (!a.gltf.empty()) {
@@ -867,6 +874,20 @@ int cmd_run(int argc, char** argv) {
     return 0;
 }
 
+// `pbdeform --help`: the commands, each with its line; COMMAND --help gives its options.
+int print_help() {
+    CLI::App app{"pbdeform: soft bodies that dent, squash and spring back (XPBD). Scene files: docs/scene-format.md.", "pbdeform"};
+    app.add_subcommand("run", kRunAbout);
+    app.add_subcommand("validate", kValidateAbout);
+    app.add_subcommand("render", cli::kRenderAbout);
+    app.add_subcommand("plot", cli::kPlotAbout);
+    app.set_version_flag("--version", std::string("pbdeform ") + PBDEFORM_VERSION);
+    app.footer("pbdeform COMMAND --help lists a command's options. Exit status: 0 done, 1 a failure while running, "
+               "2 bad input.");
+    std::cout << app.help();
+    return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -881,10 +902,7 @@ int main(int argc, char** argv) {
             std::cout << "pbdeform " << PBDEFORM_VERSION << '\n';
             return 0;
         }
-        if (cmd == "--help" || cmd == "-h" || cmd == "help") {
-            std::cout << kUsage;
-            return 0;
-        }
+        if (cmd == "--help" || cmd == "-h" || cmd == "help") return print_help();
     } catch (const std::bad_alloc&) {
         std::cerr << "pbdeform: out of memory\n";
         return kRunFailure;

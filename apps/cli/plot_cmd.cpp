@@ -13,6 +13,7 @@
 
 #include "../render/image.h"
 #include "commands.h"
+#include "options.h"
 
 namespace fs = std::filesystem;
 using pbdeform::image::Image;
@@ -21,6 +22,7 @@ using pbdeform::image::Rgba;
 namespace pbdeform::cli {
 
 const char* const kPlotUsage = "       pbdeform plot DIR [--out FILE]          (DIR/stats.csv -> DIR/stats.png)\n";
+const char* const kPlotAbout = "chart a run's stats.csv: kinetic energy, largest link strain, broken links (DIR/stats.png)";
 
 namespace {
 
@@ -184,19 +186,20 @@ void draw_panel(Image& img, int x0, int y0, int x1, int y1, const std::vector<do
 
 int cmd_plot(int argc, char** argv) {
     std::string dir, out;
-    for (int i = 2; i < argc; ++i) {
-        std::string k = argv[i];
-        if (k == "--out" && i + 1 < argc) {
-            out = argv[++i];
-        } else if (!k.empty() && k[0] == '-') {
-            std::cerr << "pbdeform: plot: unknown option " << k << "\nusage:\n" << kPlotUsage;
-            return 2;
-        } else if (dir.empty()) {
-            dir = k;
-        } else {
-            std::cerr << "pbdeform: plot takes one directory\nusage:\n" << kPlotUsage;
-            return 2;
-        }
+    CLI::App app{kPlotAbout, "pbdeform plot"};
+    app.add_option("dir", dir, "a run's output folder (its stats.csv)")->type_name("DIR");
+    app.add_option("--out", out, "the chart's file (default DIR/stats.png)")->type_name("FILE");
+    app.footer("Exit status: 0 done, 1 the image cannot be written, 2 stats.csv missing or garbled (naming the line).");
+    const auto bad = [](const std::string& what) {
+        std::cerr << "pbdeform: plot: " << what << "\nusage:\n" << kPlotUsage;
+        return 2;
+    };
+    Extras extras;
+    if (auto rc = parse_command(app, argc, argv, {{"--out", "--out needs a file name"}}, bad, extras)) return *rc;
+    if (!extras.unknown_options.empty()) return bad("unknown option " + extras.unknown_options.front());
+    if (!extras.positionals.empty()) {
+        std::cerr << "pbdeform: plot takes one directory\nusage:\n" << kPlotUsage;
+        return 2;
     }
     if (dir.empty()) {
         std::cerr << "pbdeform: plot needs a run directory\nusage:\n" << kPlotUsage;

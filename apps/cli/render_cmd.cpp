@@ -1,33 +1,43 @@
 // pbdeform render: runs a scene and writes PNG frames drawn offscreen with the viewer's
-// renderer. Compiled with the renderer only when PBDEFORM_HAVE_RENDER is defined (the
-// viewer option), so the command never needs OpenGL to build.
+// renderer, a strip of four moments and, with --mp4, a video. The run is surveyed first
+// (stepped once without drawing), so the camera can keep every body in view over the whole
+// run and the strip knows the frame of largest deformation before it is drawn. Compiled with
+// the renderer only when PBDEFORM_HAVE_RENDER is defined (the viewer option), so the command
+// never needs OpenGL to build.
 #include <algorithm>
-#include <charconv>
 #include <cmath>
 #include <cstdio>
-#include <cstdlib>
 #include <filesystem>
+#include <fstream>
 #include <iostream>
 #include <optional>
+#include <set>
 #include <string>
 #include <vector>
 
 #include "commands.h"
+#include "options.h"
 
 #ifdef PBDEFORM_HAVE_RENDER
-#include <unistd.h>
+#include <nlohmann/json.hpp>
 
 #include "../render/image.h"
 #include "../render/offscreen.h"
 #include "../render/renderer.h"
 #include "../render/scene_view.h"
+#include "../render/strip.h"
+#include "../render/survey.h"
+#include "../render/video.h"
 #endif
 
 namespace pbdeform::cli {
 
 const char* const kRenderUsage =
     "       pbdeform render SCENE.json --out DIR [--width W] [--height H] [--every K] [--duration S]\n"
-    "                       [--mp4] [--strip FILE.png] [--quiet]\n";
+    "                       [--mp4 [FILE.mp4]] [--strip FILE.png] [--camera EX,EY,EZ,TX,TY,TZ] [--fov DEG]\n"
+    "                       [--follow BODY] [--view auto|contact|fixed] [--dots] [--colour auto|strain|plain] [--quiet]\n";
+
+const char* const kRenderAbout = "run a scene and draw it offscreen: PNG frames, a strip of four moments, a video";
 
 #ifndef PBDEFORM_HAVE_RENDER
 
@@ -43,85 +53,9 @@ namespace fs = std::filesystem;
 
 namespace {
 
-struct Args {
-    std::string scene, out, strip;
-    int width = 1280, height = 720, every = 4;
-    std::optional<double> duration;
-    bool mp4 = false, quiet = false;
-};
-
-template <class T>
-bool parse(const char* s, T& v) {
-    const char* end = s + std::char_traits<char>::length(s);
-    auto r = std::from_chars(s, end, v);
-    return r.ec == std::errc() && r.ptr == end;
-}
-
 int bad(const std::string& what) {
     std::cerr << "pbdeform: render: " << what << "\nusage:\n" << kRenderUsage;
     return 2;
-}
-
-std::optional<int> parse_args(int argc, char** argv, Args& a) {
-    for (int i = 2; i < argc; ++i) {
-        const std::string k = argv[i];
-        const bool has_value = i + 1 < argc;
-        auto int_opt = [&](int& v, int lo, int hi) -> bool {
-            return has_value && parse(argv[++i], v) && v >= lo && v <= hi;
-        };
-        if (k == "--out") {
-            if (!has_value) return bad("--out needs a directory");
-            a.out = argv[++i];
-        } else if (k == "--strip") {
-            if (!has_value) return bad("--strip needs a file name");
-            a.strip = argv[++i];
-        } else if (k == "--width") {
-            if (!int_opt(a.width, 16, 8192)) return bad("--width needs an integer in 16..8192");
-        } else if (k == "--height") {
-            if (!int_opt(a.height, 16, 8192)) return bad("--height needs an integer in 16..8192");
-        } else if (k == "--every") {
-            if (!int_opt(a.every, 1, 1000000)) return bad("--every needs an integer >= 1");
-        } else if (k == "--duration") {
-            double d = 0;
-            if (!has_value || !parse(argv[++i], d) || !(d >= 0) || !std::isfinite(d))
-                return bad("--duration needs a number of seconds >= 0");
-            a.duration = d;
-        } else if (k == "--mp4") {
-            a.mp4 = true;
-        } else if (k == "--quiet") {
-            a.quiet = true;
-        } else if (!k.empty() && k[0] == '-') {
-            return bad("unknown option " + k);
-        } else if (a.scene.empty()) {
-            a.scene = k;
-        } else {
-            return bad("more than one scene given: " + a.scene + " and " + k);
-        }
-    }
-    if (a.scene.empty()) return bad("no scene given");
-    if (a.out.empty()) return bad("render needs --out DIR");
-    return std::nullopt;
-}
-
-std::optional<fs::path> find_on_path(const std::string& name) {
-    const char* path = std::getenv("PATH");
-    if (!path) return std::nullopt;
-    std::string p = path;
-    std::size_t start = 0;
-    while (start <= p.size()) {
-        std::size_t end = p.find(':', start);
-        if (end == std::string::npos) end = p.size();
-        fs::path candidate = fs::path(p.substr(start, end - start)) / name;
-        if (end > start && access(candidate.c_str(), X_OK) == 0) return candidate;
-        start = end + 1;
-    }
-    return std::nullopt;
-}
-
-std::string shell_quote(const std::string& s) {
-    std::string q = "'";
-    for (char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
-    return q + "'";
 }
 
 fs::path frame_path(const fs::path& dir, long frame) {
@@ -130,140 +64,244 @@ fs::path frame_path(const fs::path& dir, long frame) {
     return dir / name;
 }
 
-// Four rendered frames around the hit: the frame of the largest link strain is "impact";
-// one a quarter second before, and two after (0.3 s later and the last), side by side.
-bool write_strip(const fs::path& file, const fs::path& frames_dir, const std::vector<long>& rendered,
-                 const std::vector<double>& times, long peak, float dt) {
-    if (rendered.empty()) return false;
-    auto nearest = [&](double frame) {
-        long best = rendered.front();
-        for (long r : rendered)
-            if (std::fabs(double(r) - frame) < std::fabs(double(best) - frame)) best = r;
-        return best;
-    };
-    const double per_s = 1.0 / double(dt);
-    struct Pick {
-        long frame;
-        const char* label;
-    };
-    std::vector<Pick> picks = {{nearest(double(peak) - 0.25 * per_s), "before"},
-                               {nearest(double(peak)), "impact"},
-                               {nearest(double(peak) + 0.3 * per_s), "after"},
-                               {rendered.back(), "end"}};
-    std::vector<image::Image> panels;
-    long last = -1;
-    for (const Pick& p : picks) {
-        if (p.frame <= last) continue;  // a short run may map two picks to one frame
-        last = p.frame;
-        image::Image full = image::read_png(frame_path(frames_dir, p.frame));
-        if (full.width == 0) return false;
-        image::Image im = image::downsample(full, full.width >= 960 ? 2 : 1);
-        char label[64];
-        const std::size_t k = std::size_t(std::find(rendered.begin(), rendered.end(), p.frame) - rendered.begin());
-        std::snprintf(label, sizeof label, "%s  t = %.2f s", p.label, k < times.size() ? times[k] : 0.0);
-        image::fill_rect(im, 0, 0, image::text_width(label) + 20, image::text_height() + 16, {255, 255, 255, 200});
-        image::draw_text(im, 10, 8, label, {20, 20, 20, 255});
-        panels.push_back(std::move(im));
+// A previous render's frames (NNNNN.png), so a rerun into the same folder leaves only its own.
+void remove_old_frames(const fs::path& dir) {
+    std::error_code ec;
+    for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
+        const std::string name = it->path().filename().string();
+        if (name.size() > 4 && name.ends_with(".png") && name.find_first_not_of("0123456789") == name.size() - 4) {
+            std::error_code rec;
+            fs::remove(it->path(), rec);
+        }
     }
-    return image::write_png(file, image::hconcat(panels, 6, {40, 40, 40, 255}));
+}
+
+// "x,y,z,x,y,z": the eye, then the target.
+bool parse_camera(const std::string& text, Vec3& eye, Vec3& target) {
+    float v[6];
+    std::size_t start = 0;
+    for (int i = 0; i < 6; ++i) {
+        const std::size_t end = i < 5 ? text.find(',', start) : text.size();
+        if (end == std::string::npos || !parse_number(text.substr(start, end - start), v[i]) || !std::isfinite(v[i])) return false;
+        start = end + 1;
+    }
+    eye = {v[0], v[1], v[2]};
+    target = {v[3], v[4], v[5]};
+    return length(eye - target) > 1e-6f;
 }
 
 }  // namespace
 
 int cmd_render(int argc, char** argv) {
-    Args a;
-    if (auto rc = parse_args(argc, argv, a)) return *rc;
+    std::string scene_file, out_text, strip, width_text, height_text, every_text, duration_text, mp4, camera_text, fov_text,
+        follow, view_text = "auto", colour_text = "auto";
+    bool quiet = false, dots = false;
+    // --mp4 takes a file only when the next word names one (ends in .mp4): `--mp4 SCENE` stays a flag.
+    const std::string default_mp4 = "\x01render.mp4";
+    std::vector<std::string> words(argv, argv + argc);
+    for (std::size_t i = 2; i < words.size(); ++i)
+        if (words[i] == "--mp4" && !(i + 1 < words.size() && words[i + 1].ends_with(".mp4"))) words[i] = "--mp4=" + default_mp4;
+    std::vector<char*> args;
+    for (auto& w : words) args.push_back(w.data());
+
+    CLI::App app{kRenderAbout, "pbdeform render"};
+    app.add_option("scene", scene_file, "the scene file (JSON)")->type_name("SCENE.json");
+    app.add_option("--out", out_text, "output folder: frames/NNNNN.png, render.json (required)")->type_name("DIR");
+    app.add_option("--width", width_text, "image width, 16 to 8192 (default 1280)")->type_name("W");
+    app.add_option("--height", height_text, "image height, 16 to 8192 (default 720)")->type_name("H");
+    app.add_option("--every", every_text, "draw every K-th frame (default 4), and the last")->type_name("K");
+    app.add_option("--duration", duration_text, "simulated seconds, instead of the scene's duration")->type_name("S");
+    app.add_option("--strip", strip, "also write four frames side by side: before the first contact, the largest "
+                                     "deformation, 0.3 s after it, the end")->type_name("FILE.png");
+    app.add_option("--mp4", mp4, "also write a video of the drawn frames with ffmpeg (default DIR/render.mp4)")
+        ->type_name("[FILE.mp4]");
+    app.add_option("--camera", camera_text, "eye and target, in metres (default: automatic framing)")
+        ->type_name("EX,EY,EZ,TX,TY,TZ");
+    app.add_option("--fov", fov_text, "vertical field of view in degrees, 1 to 170 (default 45)")->type_name("DEG");
+    app.add_option("--follow", follow, "the camera's target follows this body's centre")->type_name("BODY");
+    app.add_option("--view", view_text,
+                   "auto: every body over the whole run in view, from the side of the first contact (default); "
+                   "contact: the touched body, from the side it is touched; fixed: the whole run from +x +z")
+        ->type_name("auto|contact|fixed");
+    app.add_flag("--dots", dots, "bodies without a render mesh as particles and links, not their cage's surface");
+    app.add_option("--colour", colour_text,
+                   "auto: cage surfaces tinted by link strain (red stretched, blue compressed); strain: render "
+                   "meshes too; plain: none")
+        ->type_name("auto|strain|plain");
+    app.add_flag("--quiet", quiet, "no progress lines");
+    for (CLI::Option* o : app.get_options()) o->multi_option_policy(CLI::MultiOptionPolicy::TakeLast);
+    const NeedsMessages needs = {{"--out", "--out needs a directory"},          {"--strip", "--strip needs a file name"},
+                                 {"--width", "--width needs an integer in 16..8192"}, {"--height", "--height needs an integer in 16..8192"},
+                                 {"--every", "--every needs an integer >= 1"},  {"--duration", "--duration needs a number of seconds >= 0"},
+                                 {"--camera", "--camera needs EX,EY,EZ,TX,TY,TZ (eye and target, m)"},
+                                 {"--fov", "--fov needs degrees in 1..170"},    {"--follow", "--follow needs a body name"},
+                                 {"--view", "--view needs auto, contact or fixed"},
+                                 {"--colour", "--colour needs auto, strain or plain"}};
+    Extras extras;
+    if (auto rc = parse_command(app, int(args.size()), args.data(), needs, bad, extras)) return *rc;
+    if (!extras.unknown_options.empty()) return bad("unknown option " + extras.unknown_options.front());
+    if (!extras.positionals.empty()) return bad("more than one scene given: " + scene_file + " and " + extras.positionals.front());
+    int width = 1280, height = 720, every = 4;
+    std::optional<double> duration;
+    if (!width_text.empty() && !(parse_number(width_text, width) && width >= 16 && width <= 8192)) return bad(needs.at("--width"));
+    if (!height_text.empty() && !(parse_number(height_text, height) && height >= 16 && height <= 8192)) return bad(needs.at("--height"));
+    if (!every_text.empty() && !(parse_number(every_text, every) && every >= 1 && every <= 1000000)) return bad(needs.at("--every"));
+    if (!duration_text.empty()) {
+        double d = 0;
+        if (!parse_number(duration_text, d) || !(d >= 0) || !std::isfinite(d)) return bad(needs.at("--duration"));
+        duration = d;
+    }
+    render::CameraRequest request;
+    if (!camera_text.empty()) {
+        Vec3 eye, target;
+        if (!parse_camera(camera_text, eye, target)) return bad(needs.at("--camera"));
+        request.eye = eye, request.target = target;
+    }
+    if (!fov_text.empty() && !(parse_number(fov_text, request.fov_deg) && request.fov_deg >= 1 && request.fov_deg <= 170))
+        return bad(needs.at("--fov"));
+    if (view_text == "auto") request.view = render::CameraRequest::View::automatic;
+    else if (view_text == "contact") request.view = render::CameraRequest::View::contact;
+    else if (view_text == "fixed") request.view = render::CameraRequest::View::fixed;
+    else return bad(needs.at("--view"));
+    if (colour_text != "auto" && colour_text != "strain" && colour_text != "plain") return bad(needs.at("--colour"));
+    if (scene_file.empty()) return bad("no scene given");
+    if (out_text.empty()) return bad("render needs --out DIR");
+
     std::optional<render::SceneView> view;
     try {
-        view.emplace(fs::path(a.scene));
+        view.emplace(fs::path(scene_file));
     } catch (const std::exception& e) {
         std::cerr << e.what() << '\n';
         return 2;
     }
-    const fs::path out = a.out, frames_dir = out / "frames";
+    World& world = view->world();
+    if (!follow.empty()) {
+        std::string names;
+        for (std::size_t b = 0; b < world.body_count(); ++b) {
+            const std::string& name = world.body_settings(world.body_at(b)).name;
+            if (name == follow) request.follow = long(b);
+            names += (b ? ", " : "") + name;
+        }
+        if (request.follow < 0) return bad("--follow: no body named '" + follow + "' (the bodies: " + names + ")");
+    }
+    const fs::path out = out_text, frames_dir = out / "frames";
+    const fs::path mp4_file = mp4.empty() || mp4 == default_mp4 ? out / "render.mp4" : fs::path(mp4);
+    const bool want_mp4 = app.count("--mp4") > 0;
     std::error_code ec;
     fs::create_directories(frames_dir, ec);
     if (ec) {
         std::cerr << "pbdeform: render: cannot create " << frames_dir.string() << ": " << ec.message() << '\n';
         return 1;
     }
+    remove_old_frames(frames_dir);
     std::optional<render::Offscreen> target;
     try {
-        target.emplace(a.width, a.height);
+        target.emplace(width, height);
     } catch (const std::exception& e) {
         std::cerr << "pbdeform: render: " << e.what() << '\n';
         return 1;
     }
-    render::Renderer renderer;
-    World& world = view->world();
-    render::Camera camera;
-    const float aspect = float(a.width) / float(a.height);
-    camera.frame(render::scene_bounds(world), aspect);
-    const render::DrawOptions options;
+    if (!quiet) std::cerr << "pbdeform: render: " << target->description() << '\n';
 
     const float dt = view->scene().solver.dt;
-    const double duration = a.duration.value_or(view->scene().duration);
-    const long frames = std::lround(duration / double(dt));
-    if (!a.quiet) std::cerr << "pbdeform: render: " << target->description() << '\n';
+    const double seconds = duration.value_or(view->scene().duration);
+    ProgressLine progress(quiet);
+    const render::RunSurvey survey = render::survey_run(view->scene(), seconds);
+    const long frames = survey.frames;
+    const std::vector<render::StripPick> picks = render::pick_strip_frames(survey, dt);
+    std::set<long> wanted;
+    for (long f = 0; f <= frames; f += every) wanted.insert(f);
+    wanted.insert(frames);
+    if (!strip.empty())
+        for (const auto& p : picks) wanted.insert(p.frame);
 
+    render::VideoWriter video;
+    if (want_mp4) {
+        if (auto ffmpeg = render::find_on_path("ffmpeg")) {
+            if (!video.open(*ffmpeg, mp4_file, width, height, 1.0 / (double(dt) * every))) {
+                std::cerr << "pbdeform: render: --mp4: " << video.error() << '\n';
+                return 1;
+            }
+        } else {
+            std::cerr << "pbdeform: render: --mp4: ffmpeg is not on PATH (apt-get install ffmpeg); the PNG frames are in "
+                      << frames_dir.string() << "/\n";
+        }
+    }
+
+    render::Renderer renderer;
+    render::DrawOptions options;
+    if (dots) options.surface = false, options.particles = true, options.links = true;
+    options.strain_colours = colour_text != "plain";
+    options.skin_strain = colour_text == "strain";
+    const float aspect = float(width) / float(height);
     std::vector<long> rendered;
     std::vector<double> times;
-    long peak_frame = 0;
-    float peak_strain = -1;
     for (long f = 0; f <= frames; ++f) {
         if (f > 0) view->step(dt);
-        float strain = 0;
-        for (std::size_t b = 0; b < world.body_count(); ++b)
-            for (float s : world.link_strains(world.body_at(b))) strain = std::max(strain, std::fabs(s));
-        if (strain > peak_strain) peak_strain = strain, peak_frame = f;
-        if (f % a.every != 0 && f != frames) continue;
+        if (!wanted.count(f)) continue;
+        const render::Camera camera = render::choose_camera(survey, request, aspect, f);
         target->bind();
         renderer.add_world(world, view->skins(), options);
         renderer.add_broken_links(world, view->broken(), options);
-        renderer.render(camera, a.width, a.height, options.background);
-        if (!image::write_png(frame_path(frames_dir, f), target->read())) {
+        renderer.render(camera, width, height, options.background);
+        const image::Image picture = target->read();
+        if (!image::write_png(frame_path(frames_dir, f), picture)) {
             std::cerr << "pbdeform: render: cannot write " << frame_path(frames_dir, f).string() << '\n';
+            return 1;
+        }
+        if (video.is_open() && (f % every == 0 || f == frames) && !video.add(picture)) {
+            std::cerr << "pbdeform: render: --mp4: " << video.error() << '\n';
             return 1;
         }
         rendered.push_back(f);
         times.push_back(world.time());
-        if (!a.quiet) std::cerr << "\rpbdeform: render: frame " << f << " / " << frames << std::flush;
-        if (auto nf = world.find_non_finite()) {
-            std::cerr << "\n" << a.scene << ": the state stopped being finite at t = " << world.time() << " s\n";
+        char line[96];
+        std::snprintf(line, sizeof line, "frame %ld / %ld  t = %.2f s", f, frames, world.time());
+        progress.show(frames > 0 ? double(f) / double(frames) : 1.0, line, f == frames);
+        if (world.find_non_finite()) {
+            std::cerr << "\n" << scene_file << ": the state stopped being finite at t = " << world.time() << " s\n";
             return 1;
         }
     }
-    if (!a.quiet)
-        std::cerr << "\npbdeform: render: " << rendered.size() << " frames in " << frames_dir.string() << "/\n";
+    if (!quiet) std::cerr << "pbdeform: render: " << rendered.size() << " frames in " << frames_dir.string() << "/\n";
 
-    if (!a.strip.empty()) {
-        if (!write_strip(a.strip, frames_dir, rendered, times, peak_frame, dt)) {
-            std::cerr << "pbdeform: render: cannot write the strip " << a.strip << '\n';
+    nlohmann::ordered_json report;
+    report["frames"] = rendered;
+    report["peak_frame"] = survey.peak_frame();
+    report["peak_deformation_m"] = survey.deformation.empty() ? 0.0 : double(survey.deformation[std::size_t(survey.peak_frame())]);
+    report["first_contact_frame"] = survey.first_contact;
+    const render::Camera first = render::choose_camera(survey, request, aspect, 0);
+    const Vec3 eye = first.eye();
+    report["camera"] = {{"eye", {eye.x, eye.y, eye.z}},
+                        {"target", {first.target.x, first.target.y, first.target.z}},
+                        {"fov_deg", double(first.fov_y) * 180.0 / 3.14159265358979},
+                        {"follow", request.follow >= 0 ? nlohmann::ordered_json(follow) : nlohmann::ordered_json(nullptr)}};
+    if (!strip.empty()) {
+        std::vector<render::StripPanel> panels;
+        nlohmann::ordered_json picked = nlohmann::ordered_json::array();
+        for (const auto& p : picks) {
+            char label[64];
+            std::snprintf(label, sizeof label, "%s  t = %.2f s", p.label.c_str(), double(p.frame) * double(dt));
+            panels.push_back({frame_path(frames_dir, p.frame), label});
+            picked.push_back({{"label", p.label}, {"frame", p.frame}, {"t", double(p.frame) * double(dt)}});
+        }
+        if (!render::write_strip(strip, panels)) {
+            std::cerr << "pbdeform: render: cannot write the strip " << strip << '\n';
             return 1;
         }
-        if (!a.quiet) std::cerr << "pbdeform: render: strip " << a.strip << '\n';
+        report["strip"] = {{"file", strip}, {"panels", picked}};
+        if (!quiet) std::cerr << "pbdeform: render: strip " << strip << '\n';
     }
-    if (a.mp4) {
-        auto ffmpeg = find_on_path("ffmpeg");
-        if (!ffmpeg) {
-            std::cerr << "pbdeform: render: --mp4: ffmpeg is not on PATH (apt-get install ffmpeg); the PNG frames are in "
-                      << frames_dir.string() << "/\n";
-        } else {
-            const double fps = 1.0 / (double(dt) * a.every);
-            const fs::path mp4 = out / "render.mp4";
-            // Frame files are named by simulation frame (gaps of K), hence the glob; the
-            // pad keeps yuv420p's even sizes.
-            const std::string cmd = shell_quote(ffmpeg->string()) + " -y -loglevel error -framerate " +
-                                    std::to_string(fps) + " -pattern_type glob -i " +
-                                    shell_quote((frames_dir / "*.png").string()) +
-                                    " -vf " + shell_quote("pad=ceil(iw/2)*2:ceil(ih/2)*2") + " -pix_fmt yuv420p " + shell_quote(mp4.string());
-            if (std::system(cmd.c_str()) != 0) {
-                std::cerr << "pbdeform: render: ffmpeg failed: " << cmd << '\n';
-                return 1;
-            }
-            if (!a.quiet) std::cerr << "pbdeform: render: " << mp4.string() << '\n';
+    if (video.is_open()) {
+        const std::size_t count = video.frames();
+        if (!video.close()) {
+            std::cerr << "pbdeform: render: --mp4: " << video.error() << '\n';
+            return 1;
         }
+        report["video"] = {{"file", mp4_file.string()}, {"frames", count}, {"fps", 1.0 / (double(dt) * every)}};
+        if (!quiet) std::cerr << "pbdeform: render: " << mp4_file.string() << " (" << count << " frames)\n";
     }
+    std::ofstream(out / "render.json") << report.dump(2) << '\n';
     return 0;
 }
 

@@ -3,6 +3,8 @@
 # offscreen through EGL), `pbdeform render` and, from apps/viewer, pbdeform-viewer.
 # The pbdeform library itself never links OpenGL.
 
+include(${PROJECT_SOURCE_DIR}/apps/cli/cli.cmake)
+
 find_path(PBDEFORM_STB_INCLUDE_DIR stb/stb_image_write.h)
 if(NOT PBDEFORM_STB_INCLUDE_DIR)
   message(FATAL_ERROR "stb headers (stb/stb_image_write.h) not found: install libstb-dev (scripts/setup.sh)")
@@ -51,7 +53,7 @@ target_sources(pbdeform_cli PRIVATE ${PROJECT_SOURCE_DIR}/apps/cli/plot_cmd.cpp 
 target_link_libraries(pbdeform_cli PRIVATE pbdeform_image)
 
 if(PBDEFORM_BUILD_VIEWER)
-  add_library(pbdeform_render STATIC camera.cpp renderer.cpp offscreen.cpp scene_view.cpp)
+  add_library(pbdeform_render STATIC cage_surface.cpp camera.cpp renderer.cpp offscreen.cpp scene_view.cpp survey.cpp strip.cpp video.cpp)
   target_include_directories(pbdeform_render PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
   target_compile_options(pbdeform_render PRIVATE ${PBDEFORM_WARNINGS})
   target_link_libraries(pbdeform_render

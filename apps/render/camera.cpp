@@ -66,10 +66,37 @@ Ray Camera::ray(float px, float py, int width, int height) const {
 
 void Camera::frame(const Aabb& box, float aspect) {
     target = (box.min + box.max) * 0.5f;
-    const float radius = std::max(0.05f, 0.5f * length(box.max - box.min));
-    // The narrower of the two view angles must hold the bounding sphere.
-    const float half = std::min(0.5f * fov_y, std::atan(std::tan(0.5f * fov_y) * aspect));
-    distance = 1.1f * radius / std::sin(half);
+    // The nearest distance at which every corner of the box projects inside the view, from
+    // this yaw and pitch: |x| <= (d + z) tan(half width) and |y| <= (d + z) tan(half height).
+    const float ty = std::tan(0.5f * fov_y), tx = ty * aspect;
+    const Vec3 f = forward(), r = right(), u = up();
+    float d = 0.05f;
+    for (int k = 0; k < 8; ++k) {
+        const Vec3 c{k & 1 ? box.max.x : box.min.x, k & 2 ? box.max.y : box.min.y, k & 4 ? box.max.z : box.min.z};
+        const Vec3 rel = c - target;
+        const float z = dot(rel, f);
+        d = std::max({d, std::fabs(dot(rel, r)) / tx - z, std::fabs(dot(rel, u)) / ty - z});
+    }
+    distance = 1.08f * d + 1e-3f;
+}
+
+void Camera::look_at(Vec3 eye, Vec3 at) {
+    const Vec3 d = at - eye;
+    const float len = length(d);
+    if (!(len > 1e-6f)) return;
+    const Vec3 f = d / len;
+    target = at;
+    distance = len;
+    pitch = std::clamp(std::asin(std::clamp(-f.y, -1.0f, 1.0f)), -1.55f, 1.55f);
+    yaw = std::atan2(-f.x, -f.z);
+}
+
+bool Camera::sees(Vec3 p, float aspect) const {
+    const Vec3 d = p - eye();
+    const float z = dot(d, forward());
+    if (z <= 0) return false;
+    const float t = std::tan(0.5f * fov_y);
+    return std::fabs(dot(d, up())) <= z * t * 1.0001f && std::fabs(dot(d, right())) <= z * t * aspect * 1.0001f;
 }
 
 Aabb scene_bounds(const World& world) {

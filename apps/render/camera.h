@@ -40,6 +40,10 @@ struct Camera {
     Ray ray(float px, float py, int width, int height) const;
     // Aims at the box and backs off until it fits the view.
     void frame(const Aabb& box, float aspect);
+    // Places the eye and the target (eye != target), keeping the field of view.
+    void look_at(Vec3 eye, Vec3 target);
+    // True when p projects inside the view (with the given aspect), in front of the eye.
+    bool sees(Vec3 p, float aspect) const;
 };
 
 // Bodies and the non-plane colliders of a world, the box a camera should frame.

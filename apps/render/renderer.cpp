@@ -223,6 +223,26 @@ void Renderer::mesh(std::span<const Vec3> positions, std::span<const Vec3> norma
     }
 }
 
+void Renderer::strain_mesh(std::span<const Vec3> positions, std::span<const Vec3> normals, std::span<const float> strain,
+                           std::span<const std::uint32_t> indices, Rgba colour, float full) {
+    auto tint = [&](std::uint32_t k) {
+        const float v = k < strain.size() ? strain[k] : 0.0f;
+        const float t = std::clamp(std::fabs(v) / std::max(full, 1e-9f), 0.0f, 1.0f);
+        return lerp(colour, v > 0 ? Rgba{220, 30, 30, 255} : Rgba{30, 70, 230, 255}, t);
+    };
+    for (std::size_t i = 0; i + 2 < indices.size(); i += 3) {
+        const std::uint32_t k[3] = {indices[i], indices[i + 1], indices[i + 2]};
+        if (k[0] >= positions.size() || k[1] >= positions.size() || k[2] >= positions.size()) continue;
+        MeshVertex v[3];
+        for (int j = 0; j < 3; ++j) {
+            put(v[j].p, positions[k[j]]);
+            put(v[j].n, k[j] < normals.size() ? normals[k[j]] : Vec3{0, 1, 0});
+            put(v[j].c, tint(k[j]));
+        }
+        tris_.insert(tris_.end(), v, v + 3);
+    }
+}
+
 void Renderer::line(Vec3 a, Vec3 b, Rgba colour) {
     LineVertex v[2];
     put(v[0].p, a), put(v[1].p, b);
@@ -357,18 +377,61 @@ void Renderer::add_world(const World& world, std::span<const Skin* const> skins,
         const Skin* skin = bi < skins.size() ? skins[bi] : nullptr;
         const bool skinned = o.skins && skin;
         const Rgba colour = body_colour(bi);
-        if (skinned) mesh(skin->positions(), skin->normals(), skin->mesh().indices, colour);
         const std::vector<Vec3> x = world.positions(id);
-        if (o.links && (!skinned || o.links_over_skin)) {
-            const std::vector<Link> links = world.links(id);
-            const std::vector<float> strain = world.link_strains(id);
-            for (std::size_t k = 0; k < links.size(); ++k) {
-                Rgba c = o.strain_colours && k < strain.size() ? strain_colour(strain[k], o.strain_full)
-                                                               : Rgba{120, 120, 120, 255};
-                line(x[links[k][0]], x[links[k][1]], c);
+        CageSurface* surface = !skinned && o.surface ? surface_of(world, bi) : nullptr;
+        const bool tinted = o.strain_colours && (skinned ? o.skin_strain : surface != nullptr);
+        const std::vector<Link> links = o.links || tinted ? world.links(id) : std::vector<Link>{};
+        const std::vector<float> strain = o.links || tinted ? world.link_strains(id) : std::vector<float>{};
+        // Each particle's value: the mean strain of its links.
+        std::vector<float> particle_strain;
+        if (tinted) {
+            particle_strain.assign(x.size(), 0.0f);
+            std::vector<int> count(x.size(), 0);
+            for (std::size_t k = 0; k < links.size() && k < strain.size(); ++k)
+                for (std::uint32_t p : links[k])
+                    if (p < x.size()) particle_strain[p] += strain[k], ++count[p];
+            for (std::size_t p = 0; p < x.size(); ++p)
+                if (count[p]) particle_strain[p] /= float(count[p]);
+        }
+        if (skinned && tinted) {
+            const std::size_t k = std::size_t(skin->influences_per_vertex());
+            const auto ip = skin->influence_particles();
+            const auto iw = skin->influence_weights();
+            std::vector<float> v(skin->vertex_count(), 0.0f);
+            for (std::size_t i = 0; i < v.size(); ++i)
+                for (std::size_t j = i * k; j < (i + 1) * k && j < ip.size(); ++j)
+                    if (ip[j] < particle_strain.size()) v[i] += iw[j] * particle_strain[ip[j]];
+            strain_mesh(skin->positions(), skin->normals(), v, skin->mesh().indices, colour, o.strain_full);
+        } else if (skinned) {
+            mesh(skin->positions(), skin->normals(), skin->mesh().indices, colour);
+        }
+        if (surface) {
+            // Faces whose edges broke are left out, so a tear shows.
+            std::vector<bool> intact;
+            const BodySettings& bs = world.body_settings(id);
+            if (world.broken_link_count(id) > 0) {
+                std::vector<Link> now = links.empty() ? world.links(id) : links;
+                auto key = [](Link l) { return std::uint64_t(std::min(l[0], l[1])) << 32 | std::max(l[0], l[1]); };
+                std::vector<std::uint64_t> keys;
+                for (const Link& l : now) keys.push_back(key(l));
+                std::sort(keys.begin(), keys.end());
+                intact.resize(bs.cage.links.size());
+                for (std::size_t l = 0; l < intact.size(); ++l) intact[l] = std::binary_search(keys.begin(), keys.end(), key(bs.cage.links[l]));
+            }
+            surface->update(x, particle_strain, intact);
+            if (tinted) strain_mesh(surface->positions(), surface->normals(), surface->values(), surface->indices(), colour, o.strain_full);
+            else mesh(surface->positions(), surface->normals(), surface->indices(), colour);
+        }
+        const bool solid = skinned || surface;
+        if ((o.links || !solid) && (!solid || o.links_over_skin)) {
+            const std::vector<Link> all = links.empty() ? world.links(id) : links;
+            const std::vector<float> s = strain.empty() ? world.link_strains(id) : strain;
+            for (std::size_t k = 0; k < all.size(); ++k) {
+                Rgba c = o.strain_colours && k < s.size() ? strain_colour(s[k], o.strain_full) : Rgba{120, 120, 120, 255};
+                line(x[all[k][0]], x[all[k][1]], c);
             }
         }
-        if (o.particles && !skinned) {
+        if ((o.particles && !skinned) || !solid) {
             const BodySettings& bs = world.body_settings(id);
             std::vector<bool> pinned(x.size(), false);
             for (std::uint32_t f : bs.fixed)
@@ -377,6 +440,21 @@ void Renderer::add_world(const World& world, std::span<const Skin* const> skins,
             for (std::size_t k = 0; k < x.size(); ++k) point(x[k], r, pinned[k] ? Rgba{60, 60, 60, 255} : colour);
         }
     }
+}
+
+CageSurface* Renderer::surface_of(const World& world, std::size_t body) {
+    if (surfaces_.size() < world.body_count()) surfaces_.resize(world.body_count());
+    const BodySettings& bs = world.body_settings(world.body_at(body));
+    CachedSurface& c = surfaces_[body];
+    const Vec3 first = bs.cage.positions.empty() ? Vec3{} : bs.cage.positions.front();
+    if (c.settings != &bs || c.particles != bs.cage.positions.size() || c.links != bs.cage.links.size() || !(c.first == first)) {
+        c.settings = &bs;
+        c.particles = bs.cage.positions.size();
+        c.links = bs.cage.links.size();
+        c.first = first;
+        c.surface = CageSurface::build(bs.cage, bs.radius);
+    }
+    return c.surface ? &*c.surface : nullptr;
 }
 
 void Renderer::add_contacts(const World& world, const DrawOptions& o) {

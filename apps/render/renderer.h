@@ -5,10 +5,12 @@
 #pragma once
 
 #include <cstdint>
+#include <optional>
 #include <span>
 #include <utility>
 #include <vector>
 
+#include "cage_surface.h"
 #include "camera.h"
 #include "image.h"
 #include "pbdeform/skin.h"
@@ -20,10 +22,12 @@ using image::Rgba;
 
 struct DrawOptions {
     bool skins = true;       // a body's skinned render mesh where it has one
-    bool particles = true;   // particle spheres of bodies drawn without a skin
-    bool links = true;       // links of bodies drawn without a skin
-    bool links_over_skin = false;  // links also where a skin is drawn
-    bool strain_colours = true;    // links red stretched, blue compressed, grey at rest
+    bool surface = true;     // a body without a skin as its cage's smoothed surface (CageSurface)
+    bool particles = false;  // particle spheres of bodies drawn without a skin (always without a surface)
+    bool links = false;      // links of bodies drawn without a skin (always without a surface)
+    bool links_over_skin = false;  // links also where a skin or surface is drawn
+    bool strain_colours = true;    // links and cage surfaces red stretched, blue compressed
+    bool skin_strain = false;      // skins tinted by their particles' link strain too
     bool broken_links = true;      // torn stubs where links broke (add_broken_links)
     bool contacts = false;         // contact normals of the last substep (add_contacts)
     float strain_full = 0.05f;     // |strain| drawn in the full colour
@@ -49,6 +53,9 @@ public:
     void triangle(Vec3 a, Vec3 b, Vec3 c, Vec3 na, Vec3 nb, Vec3 nc, Rgba colour);
     void mesh(std::span<const Vec3> positions, std::span<const Vec3> normals,
               std::span<const std::uint32_t> indices, Rgba colour);
+    // A mesh tinted per vertex by a strain value (strain_colour's scale) over its colour.
+    void strain_mesh(std::span<const Vec3> positions, std::span<const Vec3> normals, std::span<const float> strain,
+                     std::span<const std::uint32_t> indices, Rgba colour, float full);
     void line(Vec3 a, Vec3 b, Rgba colour);
     void point(Vec3 p, float radius, Rgba colour);  // shaded sphere impostor
     void sphere(Vec3 centre, float radius, Rgba colour);
@@ -88,6 +95,15 @@ private:
         float r;
         std::uint8_t c[4];
     };
+    // The cage surfaces of the bodies last drawn, rebuilt when a body's cage changes.
+    struct CachedSurface {
+        const void* settings = nullptr;
+        std::size_t particles = 0, links = 0;
+        Vec3 first{};
+        std::optional<CageSurface> surface;
+    };
+    CageSurface* surface_of(const World& world, std::size_t body);
+    std::vector<CachedSurface> surfaces_;
     std::vector<MeshVertex> tris_;
     std::vector<LineVertex> lines_;
     std::vector<PointVertex> points_;
