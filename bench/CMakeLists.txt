@@ -11,7 +11,7 @@ foreach(src ${PBDEFORM_BENCH_SOURCES})
   add_executable(${name} ${src})
   target_compile_options(${name} PRIVATE ${PBDEFORM_WARNINGS} ${PBDEFORM_FP_FLAGS})
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/src)
-  target_link_libraries(${name} PRIVATE pbdeform benchmark::benchmark)
+  target_link_libraries(${name} PRIVATE pbdeform pbdeform_tbb benchmark::benchmark)
 endforeach()
 # The procedural test models (also built by tests/ when tests are on).
 if(NOT TARGET pbdeform_test_models)

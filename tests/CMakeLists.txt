@@ -1,5 +1,8 @@
 find_package(GTest REQUIRED)
 add_subdirectory(models)
+if(PBDEFORM_BUILD_SHARED)
+  add_subdirectory(bindings)
+endif()
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 include(GoogleTest)
 
@@ -7,7 +10,7 @@ file(GLOB PBDEFORM_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.
 add_executable(pbdeform_tests ${PBDEFORM_TEST_SOURCES})
 target_compile_options(pbdeform_tests PRIVATE ${PBDEFORM_WARNINGS} ${PBDEFORM_FP_FLAGS})
 target_include_directories(pbdeform_tests PRIVATE ${PROJECT_SOURCE_DIR}/src)
-target_link_libraries(pbdeform_tests PRIVATE pbdeform pbdeform_test_models GTest::gtest_main Eigen3::Eigen nlohmann_json::nlohmann_json)
+target_link_libraries(pbdeform_tests PRIVATE pbdeform pbdeform_tbb pbdeform_test_models GTest::gtest_main Eigen3::Eigen nlohmann_json::nlohmann_json)
 target_compile_definitions(pbdeform_tests PRIVATE
   PBDEFORM_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   PBDEFORM_CLI="$<$<TARGET_EXISTS:pbdeform_cli>:$<TARGET_FILE:pbdeform_cli>>")

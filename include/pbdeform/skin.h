@@ -46,7 +46,9 @@ public:
     Skin(const Mesh& rest_mesh, const World& world, BodyId body, SkinSettings settings = {},
          TaskExecutor* exec = nullptr);
 
-    // update() with the body's current particles; allocates their copy (World::positions).
+    // update() with the body's current particles, read into a buffer the Skin keeps (sized
+    // at binding: allocates nothing). Throws std::invalid_argument for an id the World does
+    // not know or a body of another particle count.
     void update(const World& world, BodyId body, TaskExecutor* exec = nullptr);
 
     // Deforms the mesh to the particles' current positions (one per rest particle; throws
@@ -100,6 +102,7 @@ private:
 
     SkinSettings settings_;
     int k_ = 0;
+    std::vector<Vec3> read_buffer_;  // update(world, body)'s copy of the particles
     std::vector<Vec3> rest_particles_;
     // Link neighbourhoods (CSR): neighbours of i are [neighbour_begin_[i], neighbour_begin_[i+1]).
     std::vector<uint32_t> neighbour_begin_;

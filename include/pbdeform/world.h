@@ -58,6 +58,23 @@ struct ContactPoint {
     float depth;    // penetration corrected in that substep (m)
 };
 
+// What contacts gave a moving collider over the last step (soft bodies, and for a dynamic one
+// the fixed colliders and other moving ones too): the linear impulse (N s) and its moment
+// about the collider's centre (N m s). A host engine applies a kinematic collider's to its
+// own copy of the body for two-way coupling.
+struct ColliderImpulse {
+    Vec3 linear, angular;
+};
+
+// Where a ray first meets a soft body.
+struct RayHit {
+    BodyId body;
+    std::uint32_t particle = 0;   // body-local: the hit sphere's, or the triangle's nearest corner
+    std::int32_t triangle = -1;   // index into the body's cage.surface, -1: a particle's sphere
+    float distance = 0;           // along the normalised direction (m)
+    Vec3 point, normal;           // normal faces the ray's origin
+};
+
 // Per-frame timings, for benchmarks and the viewer (wall clock, ms).
 struct StepTimings {
     double constraints_ms = 0, collision_ms = 0, integrate_ms = 0;
@@ -97,6 +114,12 @@ public:
     void set_attachment(BodyId id, std::uint32_t particle, Vec3 target, float compliance);
     void clear_attachments();
     void set_link_yield(BodyId id, float yield);
+    // Drives a kinematic collider (the host's rigid body, a hand, a car): over the next step
+    // it moves with the velocities that take it from its pose now to (position, rotation) in
+    // dt seconds, so contacts see its motion, and it ends the step on that pose. It keeps
+    // those velocities afterwards until driven again. position is ColliderState::position
+    // (centre, capsule midpoint); rotation need not be normalised but must not be zero.
+    void set_kinematic_target(ColliderId id, Vec3 position, Quat rotation, float dt);
     const WorldSettings& settings() const;
 
     // Queries.
@@ -118,9 +141,14 @@ public:
     ColliderState collider_state(ColliderId id) const;
     Vec3 collider_linear_momentum(ColliderId id) const;              // 0 unless dynamic
     Vec3 collider_angular_momentum(ColliderId id, Vec3 about) const;  // 0 unless dynamic
+    // Moving (kinematic, dynamic) colliders; fixed ones, which nothing moves, report zero.
+    ColliderImpulse collider_impulse(ColliderId id) const;
     std::size_t particle_count(BodyId id) const;
     std::vector<Vec3> positions(BodyId id) const;       // in the body's own order
     std::vector<Vec3> velocities(BodyId id) const;
+    // The same into caller storage of exactly particle_count(id) entries; allocate nothing.
+    void positions(BodyId id, std::span<Vec3> out) const;
+    void velocities(BodyId id, std::span<Vec3> out) const;
     std::vector<Link> links(BodyId id) const;           // intact links, body-local indices
     std::vector<float> link_strains(BodyId id) const;   // (L - d) / d, same order as links()
     std::vector<float> link_rest_lengths(BodyId id) const;  // d now (plastic), same order
@@ -130,6 +158,9 @@ public:
     const std::vector<LinkEvent>& events() const;
     // The particle contacts of the last substep (fixed and moving colliders).
     std::vector<ContactPoint> contacts() const;
+    std::size_t contact_count() const;
+    // Writes the first min(out.size(), contact_count()) of contacts() and returns how many.
+    std::size_t contacts(std::span<ContactPoint> out) const;
     Vec3 position(BodyId id, std::uint32_t particle) const;
     Vec3 center_of_mass(BodyId id) const;
     Vec3 linear_momentum(BodyId id) const;
@@ -143,6 +174,15 @@ public:
     float max_penetration() const;
     std::optional<NonFinite> find_non_finite() const;
     const StepTimings& last_step_timings() const;
+
+    // The nearest hit of the ray origin + t * direction, 0 <= t <= max_distance, against every
+    // body: its surface triangles (cage.surface) where it has them, else its particles'
+    // spheres (radius > 0), at their current, deformed positions. direction need not be
+    // normalised (not zero). std::nullopt: nothing hit.
+    std::optional<RayHit> ray_cast(Vec3 origin, Vec3 direction, float max_distance) const;
+    // Changes a particle's velocity by impulse / mass (N s); a pinned particle ignores it.
+    // With a RayHit: a bullet's push at the point it struck.
+    void apply_impulse(BodyId id, std::uint32_t particle, Vec3 impulse);
 
     // Moves a particle (e.g. a user drag); keeps its velocity unless reset_velocity.
     void set_position(BodyId id, std::uint32_t particle, Vec3 p, bool reset_velocity = true);

@@ -133,12 +133,34 @@ void update_velocity(Rigid& b, float h) {
     if (!b.active || b.motion != Motion::dynamic) return;
     const double inv_h = 1.0 / double(h);
     b.v = {float((b.px - b.ppx) * inv_h), float((b.py - b.ppy) * inv_h), float((b.pz - b.ppz) * inv_h)};
-    Quat d = b.q * conjugate(b.q_prev);
+    b.w = angular_velocity_between(b.q_prev, b.q, inv_h);
+}
+
+Vec3 angular_velocity_between(Quat from, Quat to, double inv_h) {
+    Quat d = to * conjugate(from);
     if (d.w < 0) d = {-d.w, -d.x, -d.y, -d.z};
     Vec3 axis{d.x, d.y, d.z};
     const float s = length(axis);
     // The exact angle of the turn, the inverse of turn() above.
-    b.w = s > 1e-12f ? axis * (2 * std::atan2(s, d.w) / s * float(inv_h)) : axis * float(2 * inv_h);
+    return s > 1e-12f ? axis * (2 * std::atan2(s, d.w) / s * float(inv_h)) : axis * float(2 * inv_h);
+}
+
+void set_target(Rigid& b, Vec3 position, Quat rotation, float dt) {
+    const double inv_dt = 1.0 / double(dt);
+    b.tx = position.x, b.ty = position.y, b.tz = position.z;
+    b.tq = normalize(rotation);
+    b.v_set = {float((b.tx - b.px) * inv_dt), float((b.ty - b.py) * inv_dt), float((b.tz - b.pz) * inv_dt)};
+    b.w_set = angular_velocity_between(b.q, b.tq, inv_dt);
+    b.v = b.v_set, b.w = b.w_set;
+    b.has_target = true;
+}
+
+void reach_target(Rigid& b) {
+    if (!b.has_target) return;
+    b.px = b.tx, b.py = b.ty, b.pz = b.tz;
+    b.q = b.tq;
+    b.has_target = false;
+    refresh_shape(b);
 }
 
 Mat3 inv_inertia_world(const Rigid& b) {
@@ -154,7 +176,17 @@ float inv_mass_at(const Rigid& b, Vec3 r, Vec3 n) {
     return b.inv_mass + dot(rn, inv_inertia_world(b) * rn);
 }
 
+namespace {
+// Every contact impulse passes here, so the step's total is the body's whatever the contact.
+void take_impulse(double* linear, double* angular, Vec3 p, Vec3 arm) {
+    const Vec3 m = cross(arm, p);
+    linear[0] += p.x, linear[1] += p.y, linear[2] += p.z;
+    angular[0] += m.x, angular[1] += m.y, angular[2] += m.z;
+}
+}  // namespace
+
 void apply_position_impulse(Rigid& b, Vec3 p, Vec3 r) {
+    take_impulse(b.jp, b.ap, p, r);
     if (b.inv_mass == 0) return;
     b.px += double(p.x * b.inv_mass), b.py += double(p.y * b.inv_mass), b.pz += double(p.z * b.inv_mass);
     b.q = turn(b.q, inv_inertia_world(b) * cross(r, p));
@@ -162,6 +194,7 @@ void apply_position_impulse(Rigid& b, Vec3 p, Vec3 r) {
 }
 
 void apply_velocity_impulse(Rigid& b, Vec3 p, Vec3 r) {
+    take_impulse(b.jv, b.av, p, r);
     if (b.inv_mass == 0) return;
     b.v += p * b.inv_mass;
     b.w += inv_inertia_world(b) * cross(r, p);
@@ -197,6 +230,12 @@ void solve_rigid_fixed(Rigid& b, std::uint32_t index, const std::vector<Collider
             for (int k = 0; k < 8; ++k)
                 local[count++] = {(k & 1) ? s.half_extents.x : -s.half_extents.x, (k & 2) ? s.half_extents.y : -s.half_extents.y,
                                   (k & 4) ? s.half_extents.z : -s.half_extents.z};
+        struct Touch {
+            int k;
+            Vec3 n;
+            float lambda;
+        } touched[8];
+        int touching = 0;
         for (int k = 0; k < count; ++k) {
             const Vec3 pt = b.position() + rotate(b.q, local[k]);
             if (!may_touch(c, pt, rad)) continue;
@@ -210,7 +249,16 @@ void solve_rigid_fixed(Rigid& b, std::uint32_t index, const std::vector<Collider
             const float vn_before = dot(n, b.v + cross(b.w, arm));
             const float lambda = depth / w;
             apply_position_impulse(b, n * lambda, arm);
-            // Coulomb friction on the contact point's tangential motion this substep.
+            touched[touching++] = {k, n, lambda};
+            if (record) out.push_back({index, -1, n, arm, vn_before, mix_restitution(b.shape.restitution, c.restitution), 0});
+        }
+        // Coulomb friction on each contact point's tangential motion this substep, once every
+        // normal push is in: taken point by point between the pushes, the tilts the pushes
+        // gave the other points read as sliding, and a box resting on the ground crept and
+        // turned.
+        for (int j = 0; j < touching; ++j) {
+            const Vec3 n = touched[j].n;
+            const Vec3 arm = rotate(b.q, local[touched[j].k]) - n * rad;
             Vec3 d = point_displacement(b, arm);
             Vec3 dt = d - n * dot(n, d);
             float len = length(dt);
@@ -218,10 +266,9 @@ void solve_rigid_fixed(Rigid& b, std::uint32_t index, const std::vector<Collider
                 Vec3 t = dt / len;
                 float wt = inv_mass_at(b, arm, t);
                 float mu = mix_friction(b.shape.friction, c.friction);
-                float lt = std::min(len / wt, mu * lambda);
+                float lt = std::min(len / wt, mu * touched[j].lambda);
                 apply_position_impulse(b, t * -lt, arm);
             }
-            if (record) out.push_back({index, -1, n, arm, vn_before, mix_restitution(b.shape.restitution, c.restitution), 0});
         }
     }
 }

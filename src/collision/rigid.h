@@ -29,6 +29,13 @@ struct Rigid {
     Quat q_prev{};
     // The body's velocity and rotation at spawn, for the reset a kinematic body keeps.
     Vec3 v_set{}, w_set{};
+    // Kinematic: the pose the host asked for at the end of the next step.
+    bool has_target = false;
+    double tx = 0, ty = 0, tz = 0;
+    Quat tq{};
+    // What contacts gave the body this step (apply_*_impulse add it), linear and about its
+    // centre: positional (kg m; an impulse once divided by the substep) and velocity-level (kg m/s).
+    double jp[3]{}, ap[3]{}, jv[3]{}, av[3]{};
 
     Vec3 position() const { return {float(px), float(py), float(pz)}; }
 };
@@ -37,6 +44,12 @@ Rigid make_rigid(const ColliderSettings& s);
 void refresh_shape(Rigid& b);
 void predict(Rigid& b, Vec3 gravity, float h);
 void update_velocity(Rigid& b, float h);
+// The angular velocity that turns `from` into `to` in 1 / inv_h seconds (the shorter way).
+Vec3 angular_velocity_between(Quat from, Quat to, double inv_h);
+// Aims a kinematic body at a pose dt seconds ahead: the velocities that get it there.
+void set_target(Rigid& b, Vec3 position, Quat rotation, float dt);
+// Ends the step on the target pose exactly (float velocities miss it by rounding).
+void reach_target(Rigid& b);
 
 // Inverse inertia in world space and the generalised inverse mass along n at arm r.
 Mat3 inv_inertia_world(const Rigid& b);

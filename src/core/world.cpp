@@ -1,6 +1,7 @@
 #include "pbdeform/world.h"
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <limits>
@@ -43,6 +44,7 @@ void reserve_rigid_scratch(World::State& s) {
     s.rigid_scratch.staged_count.resize(collision::ContactBuffer::kMaxPieces, 0);
     if (s.rigid_scratch.slot.size() < s.x.size()) s.rigid_scratch.slot.resize(s.x.size(), -1);
     s.rigid_contacts.reserve(s.rigids.size() * (s.x.size() + 8 * s.fixed.size()));
+    s.rigid_pair_contacts.reserve(32 * s.rigids.size());
 }
 
 }  // namespace
@@ -661,9 +663,17 @@ void World::State::run_stage(const core::Stage& stage, std::size_t piece, std::s
                 rigid_scratch.candidates.insert(rigid_scratch.candidates.end(), found, found + rigid_scratch.staged_count[j]);
             }
         }
+        solve_rigid_surface(r);  // the closed surfaces first, then the particles as spheres
         collision::solve_particles_rigid(x.data(), x_prev.data(), v.data(), mat, rigids[r], r, 0, n, min_radius,
                                          rigid_scratch, rigid_contacts, first, !scanned);
-        collision::solve_rigid_fixed(rigids[r], r, fixed, h, rigid_contacts, first);
+        if (!collision::rigid_pairs_possible(rigids)) {
+            collision::solve_rigid_fixed(rigids[r], r, fixed, h, rigid_contacts, first);
+        } else if (r + 1 == rigids.size()) {
+            // After the last body's particles: the bodies against each other, then each
+            // against the fixed colliders, so the ground has the last word.
+            collision::solve_rigid_pairs(rigids, rigid_pair_contacts, first);
+            for (std::uint32_t k = 0; k < rigids.size(); ++k) collision::solve_rigid_fixed(rigids[k], k, fixed, h, rigid_contacts, first);
+        }
         break;
     }
     case kAfterIteration: {
@@ -709,6 +719,7 @@ void World::State::run_stage(const core::Stage& stage, std::size_t piece, std::s
         for (auto& b : rigids) collision::update_velocity(b, h);
         collision::contact_velocities(v.data(), contacts, h, g);
         collision::rigid_contact_velocities(rigids, v.data(), x.data(), rigid_contacts, h, g);
+        collision::rigid_pair_velocities(rigids, rigid_pair_contacts, h, g);
         set_link_origins();  // for the next substep's prediction, which enters the link frame
         ++substep_counter;
         if (stage.arg & kBeginNext) begin_substep(stage.substep + 1);
@@ -721,11 +732,23 @@ void World::State::run_stage(const core::Stage& stage, std::size_t piece, std::s
     }
 }
 
+namespace {
+// 65535 tags in turn: a foreign id is caught unless it comes from a World made 65535 Worlds
+// earlier or later.
+std::uint32_t next_id_tag() {
+    static std::atomic<std::uint32_t> counter{0};
+    std::uint32_t t = 0;
+    while (t == 0) t = (counter.fetch_add(1, std::memory_order_relaxed) + 1) & 0xFFFFu;
+    return t << 16;
+}
+}  // namespace
+
 World::World(const WorldSettings& settings) : s_(std::make_unique<State>()) {
     if (settings.substeps < 1) fail("substeps must be >= 1");
     if (settings.iterations < 1) fail("iterations must be >= 1");
     if (!is_finite(settings.gravity)) fail("gravity must be finite");
     s_->settings = settings;
+    s_->id_tag = next_id_tag();
 }
 
 World::~World() = default;
@@ -769,6 +792,9 @@ std::vector<std::uint16_t> check_body(const BodySettings& body, std::size_t befo
         fail("body '" + body.name + "': link_colours must have one entry per link");
     for (auto f : body.fixed)
         if (f >= n) fail("body '" + body.name + "': fixed particle " + std::to_string(f) + " out of range");
+    for (const Face& f : c.surface)
+        if (f[0] >= n || f[1] >= n || f[2] >= n || f[0] == f[1] || f[1] == f[2] || f[0] == f[2])
+            fail("body '" + body.name + "': a surface triangle needs three different particles in [0, " + std::to_string(n) + ")");
     if (body.plastic.enabled &&
         (!(body.plastic.yield > 0) || !std::isfinite(body.plastic.yield) || !(body.plastic.max >= 0) ||
          !std::isfinite(body.plastic.max) || !(body.plastic.creep >= 0) || !std::isfinite(body.plastic.creep)))
@@ -816,6 +842,7 @@ std::vector<BodyId> World::add_bodies(std::span<const BodySettings> bodies) {
     State& s = *s_;
     s.rebuild_links();
     s.rebuild_adjacency();
+    s.rebuild_surface();
     s.contacts.list.reserve(s.x.size());
     if (s.any_pairs) s.pairs.reserve(s.x.size());
     reserve_rigid_scratch(s);
@@ -828,6 +855,7 @@ BodyId World::State::commit_body(const BodySettings& body, std::vector<std::uint
     State& s = *this;
     const auto index = std::uint32_t(s.bodies.size());
     State::BodyRec rec;
+    rec.generation = first_generation();
     rec.settings = body;
     rec.first = std::uint32_t(s.x.size());
     rec.count = std::uint32_t(n);
@@ -891,9 +919,9 @@ ColliderId World::add_collider(const ColliderSettings& collider) {
         s.collider_slot.push_back({true, std::uint32_t(s.rigids.size())});
         s.rigids.push_back(collision::make_rigid(collider));
     }
-    s.collider_generation.push_back(1);
+    s.collider_generation.push_back(s.first_generation());
     reserve_rigid_scratch(s);
-    return {std::uint32_t(s.collider_settings.size() - 1), 1};
+    return {std::uint32_t(s.collider_settings.size() - 1), s.first_generation()};
 }
 
 void World::step(float dt) {
@@ -907,6 +935,8 @@ void World::step(float dt) {
     } stepping{s.stepping};
     s.timings = {};
     s.events.clear();
+    for (auto& b : s.rigids)
+        for (double* a : {b.jp, b.ap, b.jv, b.av}) a[0] = a[1] = a[2] = 0;
     const float h = dt / float(s.settings.substeps);
     s.body_velocity_factor.resize(s.bodies.size());  // grows only when bodies are added
     for (std::size_t b = 0; b < s.bodies.size(); ++b) {
@@ -945,6 +975,7 @@ void World::step(float dt) {
     const auto t0 = std::chrono::steady_clock::now();
     core::run_stages(*s.exec, s.schedule.data(), s.schedule.size(), s, t0, s.waits, s.settings.adaptive_threads);
     s.step_interrupted = false;
+    for (auto& b : s.rigids) collision::reach_target(b);
     double before = 0;
     for (const core::Stage& st : s.schedule) {
         const double ms = st.end_ms - before;
@@ -1014,6 +1045,18 @@ void World::set_link_yield(BodyId id, float yield) {
     s_->any_plasticity = s_->any_plasticity || yield > 0;
 }
 
+void World::set_kinematic_target(ColliderId id, Vec3 position, Quat rotation, float dt) {
+    s_->not_while_stepping("set_kinematic_target");
+    const State::ColliderSlot slot = s_->collider_slot[s_->collider(id)];
+    if (!slot.rigid || s_->rigids[slot.index].motion != Motion::kinematic)
+        fail("set_kinematic_target: the collider is not kinematic (its motion must be \"kinematic\")");
+    if (!(dt > 0) || !std::isfinite(dt)) fail("set_kinematic_target: dt must be a finite number > 0");
+    if (!is_finite(position)) fail("set_kinematic_target: position must be finite");
+    const float q2 = rotation.w * rotation.w + rotation.x * rotation.x + rotation.y * rotation.y + rotation.z * rotation.z;
+    if (!(q2 > 1e-12f) || !std::isfinite(q2)) fail("set_kinematic_target: rotation must be a finite, non-zero quaternion");
+    collision::set_target(s_->rigids[slot.index], position, rotation, dt);
+}
+
 const WorldSettings& World::settings() const { return s_->settings; }
 double World::time() const { return s_->time; }
 std::size_t World::body_count() const { return s_->bodies.size(); }
@@ -1070,6 +1113,17 @@ Vec3 World::collider_linear_momentum(ColliderId id) const {
     return b.v / b.inv_mass;
 }
 
+ColliderImpulse World::collider_impulse(ColliderId id) const {
+    const State::ColliderSlot slot = s_->collider_slot[s_->collider(id)];
+    if (!slot.rigid || s_->step_h <= 0) return {};
+    const auto& b = s_->rigids[slot.index];
+    const double inv_h = 1.0 / double(s_->step_h);
+    const auto sum = [&](const double* p, const double* v) {
+        return Vec3{float(p[0] * inv_h + v[0]), float(p[1] * inv_h + v[1]), float(p[2] * inv_h + v[2])};
+    };
+    return {sum(b.jp, b.jv), sum(b.ap, b.av)};
+}
+
 Vec3 World::collider_angular_momentum(ColliderId id, Vec3 about) const {
     const State::ColliderSlot slot = s_->collider_slot[s_->collider(id)];
     if (!slot.rigid) return {};
@@ -1101,6 +1155,16 @@ std::vector<Vec3> World::positions(BodyId id) const {
     std::vector<Vec3> out(b.count);
     for (std::uint32_t i = 0; i < b.count; ++i) out[i] = xyz(s_->x[b.first + i]);
     return out;
+}
+void World::positions(BodyId id, std::span<Vec3> out) const {
+    const auto& b = s_->body(id);
+    if (out.size() != b.count) fail("positions: the buffer holds " + std::to_string(out.size()) + " entries, the body has " + std::to_string(b.count) + " particles");
+    for (std::uint32_t i = 0; i < b.count; ++i) out[i] = xyz(s_->x[b.first + i]);
+}
+void World::velocities(BodyId id, std::span<Vec3> out) const {
+    const auto& b = s_->body(id);
+    if (out.size() != b.count) fail("velocities: the buffer holds " + std::to_string(out.size()) + " entries, the body has " + std::to_string(b.count) + " particles");
+    std::copy(s_->v.begin() + b.first, s_->v.begin() + b.first + b.count, out.begin());
 }
 std::vector<Vec3> World::velocities(BodyId id) const {
     const auto& b = s_->body(id);
@@ -1149,6 +1213,23 @@ std::vector<ContactPoint> World::contacts() const {
     for (const auto& c : s_->rigid_contacts)
         if (c.particle >= 0) out.push_back({xyz(s_->x[std::size_t(c.particle)]), c.normal, 0.0f});
     return out;
+}
+std::size_t World::contact_count() const {
+    std::size_t n = s_->contacts.list.size();
+    for (const auto& c : s_->rigid_contacts) n += c.particle >= 0;
+    return n;
+}
+std::size_t World::contacts(std::span<ContactPoint> out) const {
+    std::size_t n = 0;
+    for (const auto& c : s_->contacts.list) {
+        if (n == out.size()) return n;
+        out[n++] = {xyz(s_->x[c.particle]), c.normal, c.depth};
+    }
+    for (const auto& c : s_->rigid_contacts) {
+        if (n == out.size()) return n;
+        if (c.particle >= 0) out[n++] = {xyz(s_->x[std::size_t(c.particle)]), c.normal, 0.0f};
+    }
+    return n;
 }
 Vec3 World::position(BodyId id, std::uint32_t particle) const {
     const auto& b = s_->body(id);

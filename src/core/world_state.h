@@ -16,6 +16,8 @@
 #include "collision/contacts.h"
 #include "collision/particle_pairs.h"
 #include "collision/rigid.h"
+#include "collision/rigid_pairs.h"
+#include "collision/surface_contacts.h"
 #include "constraints/links.h"
 #include "constraints/pins.h"
 #include "core/integrate.h"
@@ -29,6 +31,11 @@ namespace pbdeform {
 
 struct World::State {
     WorldSettings settings;
+    // The high 16 bits of every generation this World hands out: an id from another World
+    // fails the check below instead of naming one of ours.
+    std::uint32_t id_tag = 1u << 16;
+    static constexpr std::uint32_t kTagMask = 0xFFFF0000u;
+    std::uint32_t first_generation() const { return id_tag | 1u; }
     SerialExecutor serial;
     TaskExecutor* exec = &serial;
     double time = 0;
@@ -131,6 +138,12 @@ struct World::State {
     std::vector<collision::RigidContact> rigid_contacts;
     collision::ParticleRigidScratch rigid_scratch;
     float min_radius = 0;  // smallest particle radius, for marching fast rigid bodies
+    // The soft bodies' surfaces that rigid bodies meet (core/world_contacts.cpp).
+    collision::SoftSurface surface;
+    void rebuild_surface();
+    void solve_rigid_surface(std::size_t r);
+    // Rigid bodies against each other (collision/rigid_pairs.h), this substep's contacts.
+    std::vector<collision::RigidPairContact> rigid_pair_contacts;
 
     // Particle-particle contacts.
     collision::ParticlePairs pairs;
@@ -155,15 +168,22 @@ struct World::State {
         if (stepping) throw std::logic_error(std::string(what) + ": the World is stepping (called from a TaskExecutor callback)");
     }
 
+    // What is wrong with an id whose slot is `current` (0: no such slot), or nullptr.
+    const char* id_problem(std::uint32_t generation, std::uint32_t current) const {
+        if (generation == 0) return "is null";
+        if ((generation & kTagMask) != id_tag) return "belongs to another World";
+        if (current != generation) return "is stale (what it named was removed)";
+        return nullptr;
+    }
     const BodyRec& body(BodyId id) const {
-        if (id.is_null() || id.index >= bodies.size() || bodies[id.index].generation != id.generation)
-            throw std::invalid_argument("invalid body id");
+        const std::uint32_t current = id.index < bodies.size() ? bodies[id.index].generation : 0;
+        if (const char* why = id_problem(id.generation, current)) throw std::invalid_argument(std::string("body id ") + why);
         return bodies[id.index];
     }
 
     std::size_t collider(ColliderId id) const {
-        if (id.is_null() || id.index >= collider_settings.size() || collider_generation[id.index] != id.generation)
-            throw std::invalid_argument("invalid collider id");
+        const std::uint32_t current = id.index < collider_settings.size() ? collider_generation[id.index] : 0;
+        if (const char* why = id_problem(id.generation, current)) throw std::invalid_argument(std::string("collider id ") + why);
         return id.index;
     }
 

@@ -274,6 +274,7 @@ Skin::Skin(const Mesh& rest_mesh, std::span<const Vec3> rest_particles,
         if (!is_finite(n)) invalid("non-finite mesh normal");
 
     rest_particles_.assign(rest_particles.begin(), rest_particles.end());
+    read_buffer_.resize(rest_particles_.size());
 
     // Neighbourhoods, both directions of every link; a self-link carries no direction.
     neighbour_begin_.assign(np + 1, 0);
@@ -384,8 +385,12 @@ Skin::Skin(const Mesh& rest_mesh, const World& world, BodyId body, SkinSettings 
            exec) {}
 
 void Skin::update(const World& world, BodyId body, TaskExecutor* exec) {
-    const std::vector<Vec3> particles = world.positions(body);
-    update(std::span<const Vec3>(particles), exec);
+    if (world.particle_count(body) != rest_particles_.size())
+        throw std::invalid_argument("Skin::update: the body has " + std::to_string(world.particle_count(body)) +
+                                    " particles, the skin was bound to " + std::to_string(rest_particles_.size()));
+    read_buffer_.resize(rest_particles_.size());  // sized at binding: a no-op
+    world.positions(body, std::span<Vec3>(read_buffer_));
+    update(std::span<const Vec3>(read_buffer_), exec);
 }
 
 void Skin::reset_rotations() {

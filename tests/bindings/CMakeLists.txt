@@ -1,0 +1,35 @@
+# The C API and the bindings, each checked bit for bit against the C++ run of the same
+# scenes (pbdeform_reference writes it).
+add_executable(pbdeform_reference reference.cpp)
+target_compile_options(pbdeform_reference PRIVATE ${PBDEFORM_WARNINGS} ${PBDEFORM_FP_FLAGS})
+target_link_libraries(pbdeform_reference PRIVATE pbdeform pbdeform_tbb)
+
+set(PBDEFORM_BINDING_FRAMES 60)
+set(PBDEFORM_BINDING_SCENES impact skinned_cube)
+foreach(scene IN LISTS PBDEFORM_BINDING_SCENES)
+  add_test(NAME reference_${scene}
+    COMMAND pbdeform_reference ${PROJECT_SOURCE_DIR}/examples/${scene}.json ${PBDEFORM_BINDING_FRAMES}
+            ${CMAKE_CURRENT_BINARY_DIR}/${scene}.ref)
+  set_tests_properties(reference_${scene} PROPERTIES FIXTURES_SETUP reference_${scene})
+endforeach()
+
+# C99, strict, against libpbdeform.so.
+add_executable(test_capi test_capi.c)
+set_target_properties(test_capi PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF
+  LINKER_LANGUAGE CXX)  # the C++ driver links, so the sanitizer builds' runtimes match
+target_compile_options(test_capi PRIVATE -Wall -Wextra -pedantic $<$<BOOL:${PBDEFORM_WERROR}>:-Werror>)
+target_link_libraries(test_capi PRIVATE pbdeform_shared m)
+foreach(scene IN LISTS PBDEFORM_BINDING_SCENES)
+  add_test(NAME capi_${scene}
+    COMMAND test_capi ${PROJECT_SOURCE_DIR}/examples/${scene}.json ${PBDEFORM_BINDING_FRAMES}
+            ${CMAKE_CURRENT_BINARY_DIR}/${scene}.ref)
+  set_tests_properties(capi_${scene} PROPERTIES FIXTURES_REQUIRED reference_${scene})
+endforeach()
+
+find_program(PBDEFORM_NM NAMES nm)
+find_program(PBDEFORM_CXXFILT NAMES c++filt)
+if(PBDEFORM_NM AND PBDEFORM_CXXFILT)
+  add_test(NAME shared_library_exports
+    COMMAND ${CMAKE_COMMAND} -DLIB=$<TARGET_FILE:pbdeform_shared> -DNM=${PBDEFORM_NM} -DFILT=${PBDEFORM_CXXFILT}
+            -P ${CMAKE_CURRENT_SOURCE_DIR}/check_symbols.cmake)
+endif()
