@@ -234,11 +234,14 @@ void CageSurface::update(std::span<const Vec3> x, std::span<const float> values,
         nrm_[i] = {};
     }
     tri_.clear();
+    covered_.assign(x.size(), 0);
     for (std::size_t q = 0; q < fine_quads_.size(); ++q) {
         bool whole = true;
         for (std::int32_t l : quad_links_[fine_parent_[q]])
             if (l >= 0 && std::size_t(l) < intact.size() && !intact[std::size_t(l)]) whole = false;
         if (!whole) continue;
+        for (std::uint32_t p : quads_[fine_parent_[q]])
+            if (p < covered_.size()) covered_[p] = 1;
         const auto& f = fine_quads_[q];
         // Area-weighted normals: the cross product of the diagonals is twice the quad's area.
         const Vec3 n = cross(pos_[f[2]] - pos_[f[0]], pos_[f[3]] - pos_[f[1]]);

@@ -31,6 +31,8 @@ public:
     std::span<const float> values() const { return val_; }
     std::span<const std::uint32_t> indices() const { return tri_; }
     std::size_t quad_count() const { return quads_.size(); }
+    // Whether the last update drew a face at this particle (false: torn loose, draw it as a dot).
+    bool covers(std::size_t particle) const { return particle < covered_.size() && covered_[particle]; }
 
 private:
     // One weighted sum of coarse vertices (surface particles) per refined vertex.
@@ -50,6 +52,7 @@ private:
     std::vector<Vec3> pos_, nrm_;
     std::vector<float> val_;
     std::vector<std::uint32_t> tri_;
+    std::vector<char> covered_;
     float offset_ = 0;
 };
 

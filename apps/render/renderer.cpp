@@ -431,13 +431,17 @@ void Renderer::add_world(const World& world, std::span<const Skin* const> skins,
                 line(x[all[k][0]], x[all[k][1]], c);
             }
         }
-        if ((o.particles && !skinned) || !solid) {
+        // Particles torn off a surface are drawn as dots, at their contact radius.
+        const bool torn = surface && world.broken_link_count(id) > 0;
+        if ((o.particles && !skinned) || !solid || torn) {
             const BodySettings& bs = world.body_settings(id);
             std::vector<bool> pinned(x.size(), false);
             for (std::uint32_t f : bs.fixed)
                 if (f < pinned.size()) pinned[f] = true;
-            const float r = bs.radius * o.particle_scale;
-            for (std::size_t k = 0; k < x.size(); ++k) point(x[k], r, pinned[k] ? Rgba{60, 60, 60, 255} : colour);
+            const bool all = (o.particles && !skinned) || !solid;
+            const float r = bs.radius * (all ? o.particle_scale : 1.0f);
+            for (std::size_t k = 0; k < x.size(); ++k)
+                if (all || !surface->covers(k)) point(x[k], r, pinned[k] ? Rgba{60, 60, 60, 255} : colour);
         }
     }
 }
@@ -471,9 +475,13 @@ void Renderer::add_broken_links(const World& world, std::span<const std::pair<st
         if (body >= world.body_count()) continue;
         if (body != cached_body) x = world.positions(world.body_at(body)), cached_body = body;
         if (link[0] >= x.size() || link[1] >= x.size()) continue;
+        // Stubs of at most two contact radii: an end thrown far away must not draw a long line.
         const Vec3 a = x[link[0]], b = x[link[1]];
-        line(a, a + (b - a) * 0.3f, {20, 20, 20, 255});
-        line(b, b + (a - b) * 0.3f, {20, 20, 20, 255});
+        const float len = length(b - a), stub = std::min(0.3f * len, 2.0f * world.body_settings(world.body_at(body)).radius);
+        if (!(len > 0)) continue;
+        const Vec3 d = (b - a) / len * stub;
+        line(a, a + d, {20, 20, 20, 255});
+        line(b, b - d, {20, 20, 20, 255});
     }
 }
 

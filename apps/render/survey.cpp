@@ -24,6 +24,24 @@ void grow(Aabb& into, const Aabb& b) {
 
 Vec3 centre(const Aabb& b) { return (b.min + b.max) * 0.5f; }
 
+// The body's box, leaving out particles torn loose (every link of theirs broke): debris
+// thrown far would otherwise shrink the body to a dot in the view.
+Aabb held_box(const World& world, BodyId id, const std::vector<Vec3>& x) {
+    const float r = world.body_settings(id).radius;
+    if (world.broken_link_count(id) == 0) {
+        const Aabb b = world.aabb(id);
+        return {b.min - Vec3{r, r, r}, b.max + Vec3{r, r, r}};
+    }
+    std::vector<bool> held(x.size(), false);
+    for (const Link& l : world.links(id))
+        for (std::uint32_t p : l)
+            if (p < held.size()) held[p] = true;
+    Aabb box = empty_box();
+    for (std::size_t i = 0; i < x.size(); ++i)
+        if (held[i]) grow(box, {x[i] - Vec3{r, r, r}, x[i] + Vec3{r, r, r}});
+    return box.min.x > box.max.x ? world.aabb(id) : box;
+}
+
 }  // namespace
 
 float rigid_fit_residual(std::span<const Vec3> x0, std::span<const Vec3> x, Quat& q) {
@@ -96,8 +114,8 @@ RunSurvey survey_run(const io::Scene& scene, double duration) {
         float worst = 0;
         for (std::size_t b = 0; b < world.body_count(); ++b) {
             const BodyId id = world.body_at(b);
-            boxes.push_back(world.aabb(id));
             x = world.positions(id);
+            boxes.push_back(held_box(world, id, x));
             worst = std::max(worst, rigid_fit_residual(rest[b], x, fit[b]));
         }
         s.body_box.push_back(std::move(boxes));
