@@ -133,6 +133,9 @@ install(FILES ${PROJECT_BINARY_DIR}/pbdeformConfig.cmake ${PROJECT_BINARY_DIR}/p
 configure_file(cmake/pbdeform.pc.in ${PROJECT_BINARY_DIR}/pbdeform.pc @ONLY)
 install(FILES ${PROJECT_BINARY_DIR}/pbdeform.pc DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig)
 
+if(PBDEFORM_BUILD_SHARED AND PBDEFORM_BUILD_BINDINGS)
+  add_subdirectory(bindings)
+endif()
 if(PBDEFORM_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)

@@ -19,10 +19,14 @@ if command -v clang++-14 >/dev/null; then
   asan_cxx=clang++-14
   sanitize="$sanitize -fsanitize=fuzzer-no-link"  # coverage for the fuzzers; harmless elsewhere
 fi
+# The Python and C# bindings stay out too (their interpreters would need the runtime preloaded);
+# the C API and its C test are in.
 if [ ! -f build-asan/CMakeCache.txt ]; then
   CXX=$asan_cxx cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DPBDEFORM_BUILD_BENCH=OFF \
-    -DPBDEFORM_BUILD_VIEWER=OFF -DPBDEFORM_BUILD_FUZZERS=ON \
+    -DPBDEFORM_BUILD_VIEWER=OFF -DPBDEFORM_BUILD_FUZZERS=ON -DPBDEFORM_BUILD_BINDINGS=OFF \
     -DCMAKE_CXX_FLAGS="$sanitize" -DCMAKE_EXE_LINKER_FLAGS="-fsanitize=address,undefined" >/dev/null
+elif ! grep -q '^PBDEFORM_BUILD_BINDINGS:BOOL=OFF' build-asan/CMakeCache.txt; then
+  cmake -S . -B build-asan -DPBDEFORM_BUILD_BINDINGS=OFF >/dev/null  # a build dir from before the bindings
 fi
 cmake --build build-asan -j "$jobs"
 # alloc_dealloc_mismatch=0: clang 14 with GCC 12's libstdc++ reports std::stable_sort's

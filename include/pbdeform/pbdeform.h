@@ -92,6 +92,8 @@ PBD_API int pbd_world_restore_snapshot(pbd_world* w, const void* bytes, size_t s
 
 /* The first body of that name; 0 when none. */
 PBD_API pbd_body pbd_body_find(const pbd_world* w, const char* name);
+/* The body's name ("" when none, or on error); valid while the world lives. */
+PBD_API const char* pbd_body_name(const pbd_world* w, pbd_body b);
 PBD_API uint32_t pbd_body_particle_count(const pbd_world* w, pbd_body b);
 /* count: xyz triples the buffer holds, >= the particle count. */
 PBD_API int pbd_body_positions(const pbd_world* w, pbd_body b, float* xyz, uint32_t count);

@@ -292,6 +292,9 @@ pbd_body pbd_body_find(const pbd_world* w, const char* name) {
         return 0;
     });
 }
+const char* pbd_body_name(const pbd_world* w, pbd_body b) {
+    return guarded("pbd_body_name", "", [&] { return checked(w, "pbd_body_name").world.body_settings(body_id(b)).name.c_str(); });
+}
 uint32_t pbd_body_particle_count(const pbd_world* w, pbd_body b) {
     return guarded("pbd_body_particle_count", 0u,
                    [&] { return uint32_t(checked(w, "pbd_body_particle_count").world.particle_count(body_id(b))); });

@@ -33,3 +33,21 @@ if(PBDEFORM_NM AND PBDEFORM_CXXFILT)
     COMMAND ${CMAKE_COMMAND} -DLIB=$<TARGET_FILE:pbdeform_shared> -DNM=${PBDEFORM_NM} -DFILT=${PBDEFORM_CXXFILT}
             -P ${CMAKE_CURRENT_SOURCE_DIR}/check_symbols.cmake)
 endif()
+
+# Python: python3 -m unittest, with the module built in <build>/python.
+if(TARGET pbdeform_python)
+  add_test(NAME python_bindings COMMAND ${PBDEFORM_PYTHON} -m unittest -v test_python
+    WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
+  set_tests_properties(python_bindings PROPERTIES
+    ENVIRONMENT "PYTHONPATH=${PROJECT_BINARY_DIR}/python;PBDEFORM_EXAMPLES=${PROJECT_SOURCE_DIR}/examples;PBDEFORM_REFERENCE_DIR=${CMAKE_CURRENT_BINARY_DIR};PBDEFORM_FRAMES=${PBDEFORM_BINDING_FRAMES};PBDEFORM_OUT=${CMAKE_CURRENT_BINARY_DIR}"
+    FIXTURES_REQUIRED "reference_impact;reference_skinned_cube" TIMEOUT 300)
+endif()
+
+# C#: the test program under Mono, finding libpbdeform.so beside it.
+if(TARGET pbdeform_csharp)
+  add_test(NAME csharp_bindings COMMAND ${PBDEFORM_MONO} ${PROJECT_BINARY_DIR}/csharp/TestCsharp.exe
+    ${PROJECT_SOURCE_DIR}/examples ${CMAKE_CURRENT_BINARY_DIR} ${PBDEFORM_BINDING_FRAMES})
+  set_tests_properties(csharp_bindings PROPERTIES
+    ENVIRONMENT "LD_LIBRARY_PATH=$<TARGET_FILE_DIR:pbdeform_shared>;MONO_PATH=${PROJECT_BINARY_DIR}/csharp"
+    FIXTURES_REQUIRED "reference_impact;reference_skinned_cube" TIMEOUT 300)
+endif()

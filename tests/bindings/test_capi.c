@@ -87,6 +87,7 @@ static void misuse(pbd_world* w, pbd_body good_body, pbd_body bad_body, pbd_coll
         pbd_world_destroy(w); /* ignored */
     }
     ZERO(pbd_body_particle_count(w, bad_body));
+    CHECK(pbd_body_name(w, bad_body)[0] == '\0' && pbd_last_error()[0] != '\0');
     REFUSED(pbd_body_positions(w, bad_body, buf, 4), PBD_ERROR_INVALID_ARGUMENT);
     REFUSED(pbd_body_velocities(w, bad_body, buf, 4), PBD_ERROR_INVALID_ARGUMENT);
     REFUSED(pbd_body_center_of_mass(w, bad_body, buf), PBD_ERROR_INVALID_ARGUMENT);
@@ -153,6 +154,7 @@ int main(int argc, char** argv) {
     CHECK(foreign != 0);
     cube = pbd_world_body_at(w, 0);
     CHECK(cube != 0);
+    CHECK(pbd_body_find(w, pbd_body_name(w, cube)) == cube);
     stale = cube + ((uint64_t)1 << 32); /* same slot, next generation */
     desc = pbd_collider_desc_default();
     desc.motion = PBD_MOTION_KINEMATIC;
