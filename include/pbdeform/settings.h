@@ -36,6 +36,8 @@ struct WorldSettings {
 using Link = std::array<std::uint32_t, 2>;
 // Four particle indices; any order (the World orients each tet by its rest volume).
 using Tet = std::array<std::uint32_t, 4>;
+// Three particle indices of a surface triangle.
+using Face = std::array<std::uint32_t, 3>;
 
 // The particle graph of a body: rest positions, masses and links. Built by cage::lattice,
 // from a scene's "particles", or by hand. link_colours is optional: links of one colour
@@ -47,6 +49,11 @@ struct Cage {
     std::vector<std::uint16_t> link_colours;
     std::array<int, 3> lattice_dims{0, 0, 0};  // grid counts when built on a lattice
     std::vector<Tet> tets;  // used when BodySettings::tets.model is not none (cage::lattice_tets)
+    // The body's boundary as triangles of particle indices, counter-clockwise seen from outside,
+    // that rigid bodies collide with so they cannot pass between particles (cage::lattice and
+    // cage::from_mesh fill it; empty: particles collide as spheres only). A surface where some
+    // edge has one triangle (a sheet) is two-sided.
+    std::vector<Face> surface;
 };
 
 // Permanent deformation of links, node/beam style (DESIGN.md "Permanent deformation"). All

@@ -6,6 +6,7 @@
 
 #include "pbdeform/cage.h"
 #include "cage/neighbours.h"
+#include "cage/surface.h"
 
 namespace pbdeform::cage {
 
@@ -51,6 +52,7 @@ Cage lattice(Vec3 min, Vec3 max, float spacing, int neighbourhood) {
         c.links.push_back({index(i), index(j)});
         c.link_colours.push_back(std::uint16_t(colour));
     });
+    c.surface = detail::grid_surface(nx, ny, nz, [&](int ix, int iy, int iz) { return std::int32_t(ix + nx * (iy + ny * iz)); });
     return c;
 }
 

@@ -16,6 +16,7 @@
 #include "pbdeform/cage.h"
 #include "cage/cell_tets.h"
 #include "cage/neighbours.h"
+#include "cage/surface.h"
 #include "core/triangle_geometry.h"
 
 namespace pbdeform::cage {
@@ -405,6 +406,9 @@ MeshCage from_mesh(const Mesh& mesh, float spacing, int neighbourhood, bool tets
                         c.tets.push_back({std::uint32_t(corner[t[0]]), std::uint32_t(corner[t[1]]),
                                           std::uint32_t(corner[t[2]]), std::uint32_t(corner[t[3]])});
                 }
+    c.surface = detail::grid_surface(nx, ny, nz, [&](int ix, int iy, int iz) {
+        return slot[std::size_t(ix) + std::size_t(nx) * (std::size_t(iy) + std::size_t(ny) * std::size_t(iz))];
+    });
     if (c.positions.size() == report.grid_points) c.lattice_dims = {nx, ny, nz};
     report.particles = c.positions.size();
     report.links = c.links.size();

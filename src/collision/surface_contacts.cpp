@@ -1,0 +1,376 @@
+#include "collision/surface_contacts.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace pbdeform::collision {
+
+namespace {
+
+// More rings cost more per contact than they add: the patch's mass grows with the rings'
+// area while one sweep keeps only the inner rings together.
+constexpr int kMaxRings = 2;
+// Patch entries one solve may hold; past it a contact falls back to its triangle alone.
+constexpr std::size_t kArena = std::size_t(1) << 16;
+
+struct Bary {
+    Vec3 q;
+    float u, v, w;  // weights of a, b, c
+};
+
+// Closest point on triangle abc to p, with its barycentric weights (Ericson 5.1.5).
+Bary closest_on_triangle(Vec3 p, Vec3 a, Vec3 b, Vec3 c) {
+    const Vec3 ab = b - a, ac = c - a, ap = p - a;
+    const float d1 = dot(ab, ap), d2 = dot(ac, ap);
+    if (d1 <= 0 && d2 <= 0) return {a, 1, 0, 0};
+    const Vec3 bp = p - b;
+    const float d3 = dot(ab, bp), d4 = dot(ac, bp);
+    if (d3 >= 0 && d4 <= d3) return {b, 0, 1, 0};
+    const float vc = d1 * d4 - d3 * d2;
+    if (vc <= 0 && d1 >= 0 && d3 <= 0) {
+        const float t = d1 / (d1 - d3);
+        return {a + ab * t, 1 - t, t, 0};
+    }
+    const Vec3 cp = p - c;
+    const float d5 = dot(ab, cp), d6 = dot(ac, cp);
+    if (d6 >= 0 && d5 <= d6) return {c, 0, 0, 1};
+    const float vb = d5 * d2 - d1 * d6;
+    if (vb <= 0 && d2 >= 0 && d6 <= 0) {
+        const float t = d2 / (d2 - d6);
+        return {a + ac * t, 1 - t, 0, t};
+    }
+    const float va = d3 * d6 - d5 * d4;
+    if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) {
+        const float t = (d4 - d3) / ((d4 - d3) + (d5 - d6));
+        return {b + (c - b) * t, 0, 1 - t, t};
+    }
+    const float denom = 1 / (va + vb + vc);
+    const float v = vb * denom, w = vc * denom;
+    return {a + ab * v + ac * w, 1 - v - w, v, w};
+}
+
+// The parameter on segment p0 + t d (t in [0, 1]) closest to segment q0 + s e.
+float segment_parameter(Vec3 p0, Vec3 d, Vec3 q0, Vec3 e) {
+    const Vec3 r = p0 - q0;
+    const float a = dot(d, d), b = dot(d, e), c = dot(e, e), f = dot(d, r), g = dot(e, r);
+    const float den = a * c - b * b;
+    float t = den > 1e-12f * a * c ? std::clamp((b * g - f * c) / den, 0.0f, 1.0f) : 0.0f;
+    const float s = c > 0 ? std::clamp((b * t + g) / c, 0.0f, 1.0f) : 0.0f;
+    return a > 0 ? std::clamp((b * s - f) / a, 0.0f, 1.0f) : 0.0f;
+}
+
+Vec3 point_moved(const Rigid& b, Vec3 r) {
+    // Where the body-fixed point now at arm r was at the substep's start, as a displacement.
+    const Vec3 local = rotate(conjugate(b.q), r);
+    const Vec3 now{float(b.px - b.ppx), float(b.py - b.ppy), float(b.pz - b.ppz)};
+    return now + r - rotate(b.q_prev, local);
+}
+
+struct Solver {
+    const SoftContext& ctx;
+    Rigid& b;
+    SoftSurface& s;
+    bool friction;
+
+    P4 centre() const { return {b.px, b.py, b.pz, 0, 0}; }
+
+    // The patch of face f at `rings` rings: header index into the arena, or UINT32_MAX when
+    // it does not fit (the contact then takes the triangle alone).
+    std::uint32_t patch(std::uint32_t f, int rings) {
+        if (s.patch_at[f] != UINT32_MAX - 1) return s.patch_at[f];
+        const std::size_t at = s.patch_particle.size();
+        s.patch_at[f] = UINT32_MAX;
+        if (at + 4 > kArena) return UINT32_MAX;
+        if (++s.bfs_stamp == 0) {
+            std::fill(s.particle_stamp.begin(), s.particle_stamp.end(), 0u);
+            s.bfs_stamp = 1;
+        }
+        const std::uint32_t mark = s.bfs_stamp;
+        s.patch_particle.push_back(0), s.patch_phi.push_back(0);  // header: count, mass sum
+        std::size_t ring_begin = at + 1;
+        for (std::uint32_t p : {s.a[f], s.b[f], s.c[f]}) {
+            s.particle_stamp[p] = mark;
+            s.patch_particle.push_back(p), s.patch_phi.push_back(1.0f);
+        }
+        for (int k = 1; k <= rings; ++k) {
+            const std::size_t ring_end = s.patch_particle.size();
+            const float phi = float(rings + 1 - k) / float(rings + 1);
+            for (std::size_t e = ring_begin; e < ring_end; ++e) {
+                const std::uint32_t p = s.patch_particle[e];
+                for (std::uint32_t j = ctx.adj_begin[p]; j < ctx.adj_begin[p + 1]; ++j) {
+                    const std::uint32_t q = ctx.adj[j];
+                    if (s.particle_stamp[q] == mark) continue;
+                    if (s.patch_particle.size() >= kArena) {
+                        s.patch_particle.resize(at), s.patch_phi.resize(at);
+                        return UINT32_MAX;
+                    }
+                    s.particle_stamp[q] = mark;
+                    s.patch_particle.push_back(q), s.patch_phi.push_back(phi);
+                }
+            }
+            ring_begin = ring_end;
+        }
+        double m = 0;
+        for (std::size_t e = at + 1; e < s.patch_particle.size(); ++e)
+            if (ctx.x[s.patch_particle[e]].w > 0) m += double(ctx.mass[s.patch_particle[e]]) * double(s.patch_phi[e]);
+        s.patch_particle[at] = std::uint32_t(s.patch_particle.size() - at - 1);
+        s.patch_phi[at] = float(m);
+        s.patch_at[f] = std::uint32_t(at);
+        return s.patch_at[f];
+    }
+
+    // A contact of depth `depth` along n (out of the face, into the rigid) at q (barycentric
+    // u, v, w on face f), positions relative to the rigid's centre.
+    void resolve(std::uint32_t f, const Bary& q, Vec3 n, float depth) {
+        const std::uint32_t ia = s.a[f], ib = s.b[f], ic = s.c[f];
+        P4* x = ctx.x;
+        const int rings = patch_rings(s.body_wave[s.body[f]], ctx.h);
+        const std::uint32_t at = rings > 0 ? patch(f, rings) : UINT32_MAX;
+        const P4 c0 = centre();
+        float w_eff;
+        Vec3 arm = q.q;
+        float inv_m = 0;
+        if (at == UINT32_MAX) {
+            w_eff = q.u * q.u * x[ia].w + q.v * q.v * x[ib].w + q.w * q.w * x[ic].w;
+        } else {
+            const float m = s.patch_phi[at];
+            inv_m = m > 0 ? 1 / m : 0;
+            w_eff = inv_m;
+            if (m > 0) {
+                // The impulses' line through the patch's impulse-weighted centre keeps the
+                // angular momentum the particles take equal to what the body gives.
+                Vec3 sum{};
+                const std::uint32_t count = s.patch_particle[at];
+                for (std::uint32_t e = at + 1; e <= at + count; ++e) {
+                    const std::uint32_t p = s.patch_particle[e];
+                    if (x[p].w > 0) sum = sum + diff(x[p], c0) * (ctx.mass[p] * s.patch_phi[e]);
+                }
+                arm = sum * inv_m;
+            }
+        }
+        const float wb = inv_mass_at(b, arm, n);
+        if (!(w_eff + wb > 0)) return;
+        const float lambda = depth / (w_eff + wb);
+        const auto push = [&](Vec3 dir, float amount) {
+            if (at == UINT32_MAX) {
+                add_xyz(x[ia], dir * (x[ia].w * q.u * amount));
+                add_xyz(x[ib], dir * (x[ib].w * q.v * amount));
+                add_xyz(x[ic], dir * (x[ic].w * q.w * amount));
+                return;
+            }
+            const std::uint32_t count = s.patch_particle[at];
+            const float scale = amount * inv_m;
+            for (std::uint32_t e = at + 1; e <= at + count; ++e) {
+                const std::uint32_t p = s.patch_particle[e];
+                if (x[p].w > 0) add_xyz(x[p], dir * (s.patch_phi[e] * scale));
+            }
+        };
+        push(n, -lambda);  // n points out of the face, toward the rigid
+        apply_position_impulse(b, n * lambda, arm);
+        const ParticleMaterial& mat = ctx.mat;
+        const float mu = mix_friction(mat.friction[mat.body[ia]], b.shape.friction);
+        if (!friction || !(mu > 0)) return;
+        const P4* xp = ctx.x_prev;
+        const Vec3 moved = diff(x[ia], xp[ia]) * q.u + diff(x[ib], xp[ib]) * q.v + diff(x[ic], xp[ic]) * q.w;
+        const Vec3 rel = moved - point_moved(b, arm);
+        const Vec3 rt = rel - n * dot(n, rel);
+        const float len = length(rt);
+        if (!(len > 0)) return;
+        const Vec3 t = rt / len;
+        const float wt = w_eff + inv_mass_at(b, arm, t);
+        if (!(wt > 0)) return;
+        const float lt = std::min(len / wt, mu * lambda);
+        push(t, -lt);
+        apply_position_impulse(b, t * lt, arm);
+    }
+
+    // Point feature p (relative to the centre) of radius rad against face f: its deepest
+    // contact, with the face's normal nf (toward the outside the rigid is on).
+    void point(std::uint32_t f, Vec3 p, float rad, Vec3 A, Vec3 B, Vec3 C, Vec3 nf, float r) {
+        const float sd = dot(p - A, nf);
+        if (sd < -r) return;  // behind the face: the other side of a thin part, or crossed
+        const Bary q = closest_on_triangle(p, A, B, C);
+        Vec3 n = nf;
+        const float dist = signed_distance(p, q, sd, n);
+        const float depth = rad + r - dist;
+        if (!(depth > 0)) return;
+        resolve(f, q, n, depth);
+    }
+
+    // From the face to p: negative only behind the face's interior (then along nf, else n
+    // is from the nearest point to p).
+    static float signed_distance(Vec3 p, const Bary& q, float sd, Vec3& n) {
+        if (sd < 0 && q.u > 0 && q.v > 0 && q.w > 0) return sd;
+        const Vec3 d = p - q.q;
+        const float dist = length(d);
+        if (dist > 1e-7f) n = d / dist;
+        return dist;
+    }
+
+    void face(std::uint32_t f) {
+        const P4 c0 = centre();
+        P4* x = ctx.x;
+        const std::uint32_t ia = s.a[f], ib = s.b[f], ic = s.c[f];
+        const Vec3 A = diff(x[ia], c0), B = diff(x[ib], c0), C = diff(x[ic], c0);
+        const float r = ctx.mat.radius[ia];
+        const ColliderRt& sh = b.shape;
+        // A cheap reach test first: the face's bounding sphere against the shape's.
+        const Vec3 mid = (A + B + C) * (1.0f / 3);
+        const float tri = std::sqrt(std::max({length2(A - mid), length2(B - mid), length2(C - mid)}));
+        const float reach = sh.type == ShapeType::sphere    ? sh.radius
+                            : sh.type == ShapeType::capsule ? sh.radius + b.capsule_half
+                                                            : length(sh.half_extents);
+        if (length2(mid) > (reach + r + tri) * (reach + r + tri)) return;
+        Vec3 nf = cross(B - A, C - A);
+        const float nl = length(nf);
+        if (!(nl > 1e-12f)) return;
+        nf = nf / nl;
+        if (s.two_sided[f]) {
+            // A sheet faces the side the rigid's centre was on at the substep's start.
+            const P4 p0{b.ppx, b.ppy, b.ppz, 0, 0};
+            const P4* xp = ctx.x_prev;
+            const Vec3 A0 = diff(xp[ia], p0), B0 = diff(xp[ib], p0), C0 = diff(xp[ic], p0);
+            if (dot(A0, cross(B0 - A0, C0 - A0)) > 0) nf = -nf;
+        }
+        if (dot(A, nf) > 0) return;  // the centre is behind the face
+        switch (sh.type) {
+            case ShapeType::sphere: point(f, {}, sh.radius, A, B, C, nf, r); break;
+            case ShapeType::capsule: {
+                const Vec3 p0 = sh.a - b.position(), d = sh.ab;
+                // The segment's point nearest the face is at an end, nearest an edge, or
+                // where the segment meets the face's plane.
+                float best_t = 0, best = 1e30f;
+                const auto consider = [&](float t) {
+                    const Vec3 p = p0 + d * t;
+                    const Bary q = closest_on_triangle(p, A, B, C);
+                    Vec3 n = nf;
+                    const float dist = signed_distance(p, q, dot(p - A, nf), n);
+                    if (dist < best) best = dist, best_t = t;
+                };
+                consider(0), consider(1);
+                consider(segment_parameter(p0, d, A, B - A));
+                consider(segment_parameter(p0, d, B, C - B));
+                consider(segment_parameter(p0, d, C, A - C));
+                const float dn = dot(d, nf);
+                if (std::fabs(dn) > 1e-9f) consider(std::clamp(dot(A - p0, nf) / dn, 0.0f, 1.0f));
+                point(f, p0 + d * best_t, sh.radius, A, B, C, nf, r);
+                break;
+            }
+            case ShapeType::box: {
+                const Vec3 h = sh.half_extents;
+                for (int k = 0; k < 8; ++k) {
+                    const Vec3 local{(k & 1) ? h.x : -h.x, (k & 2) ? h.y : -h.y, (k & 4) ? h.z : -h.z};
+                    // Re-read: every contact moves the body and the face.
+                    const P4 cn = centre();
+                    const Vec3 a2 = diff(x[ia], cn), b2 = diff(x[ib], cn), c2 = diff(x[ic], cn);
+                    point(f, rotate(b.q, local), 0, a2, b2, c2, nf, r);
+                }
+                break;
+            }
+            case ShapeType::plane:
+            case ShapeType::mesh: break;
+        }
+    }
+};
+
+}  // namespace
+
+int patch_rings(float wave, float h) {
+    if (!(wave > 0)) return kMaxRings;
+    // A ring for each link a wave crosses in one substep beyond the first: near the regime
+    // where one sweep converges (docs/design.md), the triangle alone.
+    const float rings = h / wave - 1;
+    return rings >= float(kMaxRings) ? kMaxRings : rings >= 1 ? int(rings) : 0;
+}
+
+void build_surface(SoftSurface& s, std::span<const SurfaceBody> bodies, std::size_t particles) {
+    s = SoftSurface{};
+    std::vector<std::uint64_t> edges;
+    for (std::uint32_t bi = 0; bi < bodies.size(); ++bi) {
+        const SurfaceBody& sb = bodies[bi];
+        s.body_wave.push_back(std::sqrt(std::max(sb.compliance, 0.0f) * sb.mean_mass));
+        edges.clear();
+        for (const Face& f : sb.faces)
+            for (int k = 0; k < 3; ++k) {
+                const std::uint32_t p = f[std::size_t(k)], q = f[std::size_t((k + 1) % 3)];
+                edges.push_back(std::uint64_t(std::min(p, q)) << 32 | std::max(p, q));
+                s.reach = std::max(s.reach, length(sb.rest[p] - sb.rest[q]));
+            }
+        std::sort(edges.begin(), edges.end());
+        bool open = false;
+        for (std::size_t i = 0; i < edges.size();) {
+            std::size_t j = i;
+            while (j < edges.size() && edges[j] == edges[i]) ++j;
+            open = open || (j - i) % 2 == 1;
+            i = j;
+        }
+        for (const Face& f : sb.faces) {
+            s.a.push_back(sb.first + f[0]), s.b.push_back(sb.first + f[1]), s.c.push_back(sb.first + f[2]);
+            s.body.push_back(bi);
+            s.two_sided.push_back(open ? 1 : 0);
+        }
+    }
+    const std::size_t nf = s.a.size();
+    s.vert_begin.assign(particles + 1, 0);
+    for (std::size_t f = 0; f < nf; ++f)
+        for (std::uint32_t p : {s.a[f], s.b[f], s.c[f]}) ++s.vert_begin[p + 1];
+    for (std::size_t i = 0; i < particles; ++i) {
+        if (s.vert_begin[i + 1] > 0) s.vertices.push_back(std::uint32_t(i));
+        s.vert_begin[i + 1] += s.vert_begin[i];
+    }
+    s.vert_face.assign(s.vert_begin.back(), 0);
+    std::vector<std::uint32_t> fill(s.vert_begin.begin(), s.vert_begin.end() - 1);
+    for (std::size_t f = 0; f < nf; ++f)
+        for (std::uint32_t p : {s.a[f], s.b[f], s.c[f]}) s.vert_face[fill[p]++] = std::uint32_t(f);
+    s.face_stamp.assign(nf, 0);
+    s.patch_at.assign(nf, UINT32_MAX);
+    s.particle_stamp.assign(nf > 0 ? particles : 0, 0);
+    s.faces.reserve(nf);
+    if (nf > 0) s.patch_particle.reserve(kArena), s.patch_phi.reserve(kArena);
+}
+
+void solve_rigid_surface(const SoftContext& ctx, Rigid& b, SoftSurface& s, float min_radius) {
+    if (!b.active || s.empty()) return;
+    if (++s.stamp == 0) {
+        std::fill(s.face_stamp.begin(), s.face_stamp.end(), 0u);
+        s.stamp = 1;
+    }
+    const Vec3 travel{float(b.px - b.ppx), float(b.py - b.ppy), float(b.pz - b.ppz)};
+    const Vec3 grow{s.reach, s.reach, s.reach};
+    const Vec3 lo = vmin(b.shape.bounds_min, b.shape.bounds_min - travel) - grow;
+    const Vec3 hi = vmax(b.shape.bounds_max, b.shape.bounds_max - travel) + grow;
+    s.faces.clear();
+    for (std::uint32_t i : s.vertices) {
+        const P4& p = ctx.x[i];
+        const float r = ctx.mat.radius[i];
+        if (p.x + r < lo.x || p.x - r > hi.x || p.y + r < lo.y || p.y - r > hi.y || p.z + r < lo.z || p.z - r > hi.z) continue;
+        for (std::uint32_t k = s.vert_begin[i]; k < s.vert_begin[i + 1]; ++k) {
+            const std::uint32_t f = s.vert_face[k];
+            if (s.face_stamp[f] == s.stamp) continue;
+            s.face_stamp[f] = s.stamp;
+            s.patch_at[f] = UINT32_MAX - 1;  // not built yet
+            s.faces.push_back(f);
+        }
+    }
+    if (s.faces.empty()) return;
+    s.patch_particle.clear(), s.patch_phi.clear();
+
+    const float step_len = 0.5f * std::max(min_radius, 1e-3f);
+    const float wanted = std::ceil(length(travel) / step_len);
+    const int steps = wanted >= 1 && wanted <= 256 ? int(wanted) : (wanted > 256 ? 256 : 1);
+    const Vec3 step = travel / float(steps);
+    if (steps > 1) {
+        b.px -= double(travel.x) - double(step.x), b.py -= double(travel.y) - double(step.y), b.pz -= double(travel.z) - double(step.z);
+        refresh_shape(b);
+    }
+    Solver solver{ctx, b, s, steps == 1};
+    for (int k = 0; k < steps; ++k) {
+        if (k > 0) {
+            b.px += double(step.x), b.py += double(step.y), b.pz += double(step.z);
+            refresh_shape(b);
+        }
+        for (std::uint32_t f : s.faces) solver.face(f);
+    }
+}
+
+}  // namespace pbdeform::collision

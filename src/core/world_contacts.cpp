@@ -1,0 +1,22 @@
+// The World's hooks into the rigid bodies' surface contacts (collision/surface_contacts.h).
+#include "core/world_state.h"
+
+namespace pbdeform {
+
+void World::State::rebuild_surface() {
+    std::vector<collision::SurfaceBody> list;
+    list.reserve(bodies.size());
+    for (const BodyRec& b : bodies)
+        list.push_back({b.first, b.settings.cage.surface, b.settings.cage.positions, b.settings.link_compliance,
+                        b.count > 0 ? b.mass / float(b.count) : 0.0f});
+    collision::build_surface(surface, list, x.size());
+}
+
+void World::State::solve_rigid_surface(std::size_t r) {
+    if (surface.empty()) return;
+    const collision::ParticleMaterial mat{radius.data(), body_of.data(), body_friction.data(), body_restitution.data()};
+    const collision::SoftContext ctx{x.data(), x_prev.data(), mass.data(), mat, adj_begin.data(), adj.data(), step_h};
+    collision::solve_rigid_surface(ctx, rigids[r], surface, min_radius);
+}
+
+}  // namespace pbdeform
