@@ -21,4 +21,8 @@ if(PBDEFORM_BUILD_TESTS)
     COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/test_viewer.sh $<TARGET_FILE:pbdeform_viewer>
             ${PROJECT_SOURCE_DIR}/examples/impact.json ${CMAKE_CURRENT_BINARY_DIR}/viewer_test.png)
   set_tests_properties(viewer_xvfb PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
+  # Pause, step, reset and quit, pressed by --keys; --help lists them.
+  add_test(NAME viewer_keys
+    COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/test_viewer_keys.sh $<TARGET_FILE:pbdeform_viewer> ${PROJECT_SOURCE_DIR}/examples/impact.json)
+  set_tests_properties(viewer_keys PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 120)
 endif()

@@ -1,6 +1,7 @@
 // pbdeform-viewer: a scene, live. Left-drag on a body grabs its nearest particle and
 // drags it; left-drag elsewhere orbits, right- or middle-drag pans, the wheel zooms;
-// space shoots a ball from the camera toward the cursor. The panel plays, pauses, steps,
+// space shoots a ball from the camera toward the cursor; keys pause, step, reset and quit
+// (the --help text lists them). The panel plays, pauses, steps,
 // resets, slows time, toggles what is drawn, sets substeps and picks another scene.
 // GL comes from gl.h (core profile prototypes), not the legacy header GLFW would include.
 #define GLFW_INCLUDE_NONE
@@ -10,6 +11,7 @@
 #include <backends/imgui_impl_opengl3.h>
 
 #include <algorithm>
+#include <cctype>
 #include <charconv>
 #include <chrono>
 #include <cmath>
@@ -32,12 +34,25 @@ using namespace pbdeform;
 
 namespace {
 
-const char* kUsage = "usage: pbdeform-viewer SCENE.json [--frames N --screenshot FILE.png] [--width W --height H]\n";
+const char* kUsage =
+    "usage: pbdeform-viewer SCENE.json [--frames N --screenshot FILE.png] [--width W --height H] [--dots] [--keys KEYS]\n"
+    "  Opens the scene in a window and plays it.\n"
+    "  --frames N            run N frames, then exit (with --screenshot: save the last one first)\n"
+    "  --screenshot FILE.png the window's picture after --frames N\n"
+    "  --width W, --height H the window's size (default 1280 x 720, at least 64)\n"
+    "  --dots                bodies without a render mesh as particles and links, not their cage's surface\n"
+    "  --keys KEYS           press these keys, one a frame from the first ('.': none), as if typed\n"
+    "  -h, --help            this text\n"
+    "keys:  P pause / play   N one step (pauses)   R reset   Q or Esc quit   F frame the scene\n"
+    "       D surface / dots and links   C strain colours on render meshes too   space shoot a ball\n"
+    "mouse: left-drag a body to grab it, elsewhere to orbit; right- or middle-drag pans; the wheel zooms\n";
 
 struct Args {
     std::string scene, screenshot;
     long frames = -1;  // run this many frames, then exit (with --screenshot: save it first)
     int width = 1280, height = 720;
+    bool dots = false;
+    std::string keys;  // scripted key presses, one a frame
 };
 
 template <class T>
@@ -60,6 +75,10 @@ std::optional<Args> parse_args(int argc, char** argv) {
             ++i;
         } else if (k == "--height" && more && parse(argv[i + 1], a.height) && a.height >= 64) {
             ++i;
+        } else if (k == "--dots") {
+            a.dots = true;
+        } else if (k == "--keys" && more) {
+            a.keys = argv[++i];
         } else if (k == "-h" || k == "--help") {
             std::cout << kUsage;
             std::exit(0);
@@ -140,6 +159,33 @@ struct Viewer {
     double step_ms = 0;
     StepTimings timings;
     bool shoot_requested = false;  // set by the key callback, so a short tap is not missed
+
+    void reset() {
+        view->reset();
+        view->world().set_substeps(substeps);
+        view->world().set_iterations(iterations);
+        grab.reset();
+        balls = 0;
+    }
+
+    // The keys, as the help text lists them.
+    void key(GLFWwindow* window, int k, float aspect) {
+        switch (k) {
+            case GLFW_KEY_P: playing = !playing; break;
+            case GLFW_KEY_N: step_once = true, playing = false; break;
+            case GLFW_KEY_R: reset(); break;
+            case GLFW_KEY_Q:
+            case GLFW_KEY_ESCAPE: glfwSetWindowShouldClose(window, GLFW_TRUE); break;
+            case GLFW_KEY_F: camera.frame(render::scene_bounds(view->world()), aspect); break;
+            case GLFW_KEY_D:
+                options.surface = !options.surface;
+                options.particles = options.links = !options.surface;
+                break;
+            case GLFW_KEY_C: options.skin_strain = !options.skin_strain; break;
+            case GLFW_KEY_SPACE: shoot_requested = true; break;
+            default: break;
+        }
+    }
 
     bool load(const fs::path& file, float aspect) {
         try {
@@ -235,13 +281,7 @@ struct Viewer {
         ImGui::SameLine();
         if (ImGui::Button("step")) step_once = true, playing = false;
         ImGui::SameLine();
-        if (ImGui::Button("reset")) {
-            view->reset();
-            view->world().set_substeps(substeps);
-            view->world().set_iterations(iterations);
-            grab.reset();
-            balls = 0;
-        }
+        if (ImGui::Button("reset")) reset();
         ImGui::SameLine();
         if (ImGui::Button("frame")) camera.frame(render::scene_bounds(view->world()), aspect);
         ImGui::SliderFloat("speed", &speed, 0.05f, 1.0f, "%.2fx");
@@ -260,12 +300,15 @@ struct Viewer {
         if (ImGui::CollapsingHeader("draw", ImGuiTreeNodeFlags_DefaultOpen)) {
             ImGui::Checkbox("skins", &options.skins);
             ImGui::SameLine();
+            ImGui::Checkbox("surface", &options.surface);
+            ImGui::SameLine();
             ImGui::Checkbox("particles", &options.particles);
             ImGui::SameLine();
             ImGui::Checkbox("links", &options.links);
             ImGui::Checkbox("links by strain", &options.strain_colours);
             ImGui::SameLine();
             ImGui::Checkbox("links over skin", &options.links_over_skin);
+            ImGui::Checkbox("strain on skins", &options.skin_strain);
             ImGui::Checkbox("broken links", &options.broken_links);
             ImGui::SameLine();
             ImGui::Checkbox("contacts", &options.contacts);
@@ -300,6 +343,7 @@ struct Viewer {
             if (grab) ImGui::Text("dragging particle %u", grab->particle);
         }
         ImGui::TextDisabled("left: grab / orbit  right: pan  wheel: zoom");
+        ImGui::TextDisabled("P pause  N step  R reset  Q quit  F frame  D dots  C strain  space ball");
         ImGui::End();
     }
 };
@@ -311,6 +355,7 @@ int main(int argc, char** argv) {
     if (!parsed) return 2;
     Viewer v;
     v.args = *parsed;
+    if (v.args.dots) v.options.surface = false, v.options.particles = v.options.links = true;
 
     glfwSetErrorCallback([](int code, const char* what) { std::cerr << "pbdeform-viewer: GLFW " << code << ": " << what << '\n'; });
     if (!glfwInit()) {
@@ -341,8 +386,10 @@ int main(int argc, char** argv) {
     glfwSetWindowUserPointer(window, &v);
     glfwSetKeyCallback(window, [](GLFWwindow* w, int key, int, int action, int) {
         auto* viewer = static_cast<Viewer*>(glfwGetWindowUserPointer(w));
-        if (key == GLFW_KEY_SPACE && action == GLFW_PRESS && !ImGui::GetIO().WantCaptureKeyboard)
-            viewer->shoot_requested = true;
+        if (action != GLFW_PRESS || ImGui::GetIO().WantCaptureKeyboard || !viewer->view) return;
+        int ww = 0, wh = 0;
+        glfwGetWindowSize(w, &ww, &wh);
+        viewer->key(w, key, float(ww) / float(std::max(wh, 1)));
     });
 
     IMGUI_CHECKVERSION();
@@ -361,9 +408,16 @@ int main(int argc, char** argv) {
             std::cerr << v.load_error << '\n';
             rc = 2;
         }
-        for (long frame = 1; rc == 0 && !glfwWindowShouldClose(window); ++frame) {
+        long frame = 1;
+        for (; rc == 0 && !glfwWindowShouldClose(window); ++frame) {
             glfwPollEvents();
             glfwGetWindowSize(window, &win_w, &win_h);
+            // --keys: one scripted key press a frame ('.' none), as if typed.
+            if (std::size_t(frame - 1) < v.args.keys.size() && v.args.keys[std::size_t(frame - 1)] != '.') {
+                const char c = v.args.keys[std::size_t(frame - 1)];
+                v.key(window, c == ' ' ? GLFW_KEY_SPACE : int(std::toupper(static_cast<unsigned char>(c))), float(win_w) / float(std::max(win_h, 1)));
+                if (glfwWindowShouldClose(window)) break;
+            }
             int fb_w = 0, fb_h = 0;
             glfwGetFramebufferSize(window, &fb_w, &fb_h);
             const float aspect = float(win_w) / float(std::max(win_h, 1));
@@ -401,6 +455,7 @@ int main(int argc, char** argv) {
             }
             glfwSwapBuffers(window);
         }
+        if (v.view && rc == 0) std::cerr << "pbdeform-viewer: stopped at frame " << frame << ", t = " << v.view->world().time() << " s\n";
     }
     ImGui_ImplOpenGL3_Shutdown();
     ImGui_ImplGlfw_Shutdown();
