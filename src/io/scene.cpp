@@ -542,7 +542,7 @@ void read_body(Reader& r, const json& v, const std::string& ptr, std::size_t ind
     } else if (sources == 1 && v.contains("particles")) {
         const std::string p = Reader::child(ptr, "particles");
         const json& pj = v["particles"];
-        if (r.object(pj, p, {{"positions", "masses"}})) {
+        if (r.object(pj, p, {{"positions", "masses", "surface"}})) {
             r.required(pj, p, "positions", "an array of [x, y, z]", [&](const json& x, const std::string& q) {
                 if (!x.is_array()) return r.error(q, "expected an array of [x, y, z], found " + describe(x));
                 if (x.empty()) return r.error(q, "expected at least one particle, found an empty array");
@@ -570,6 +570,32 @@ void read_body(Reader& r, const json& v, const std::string& ptr, std::size_t ind
             });
             if (pj.contains("masses") && v.contains("mass"))
                 r.error(Reader::child(ptr, "mass"), "expected either \"mass\" or \"particles/masses\", found both");
+            r.optional(pj, p, "surface", [&](const json& x, const std::string& q) {
+                if (!x.is_array()) return r.error(q, "expected an array of [i, j, k] particle index triangles, found " + describe(x));
+                const std::size_t count = pj.contains("positions") && pj["positions"].is_array() ? pj["positions"].size() : 0;
+                const std::string range = "a particle index in [0, " + std::to_string(count) + ")";
+                for (std::size_t k = 0; k < x.size(); ++k) {
+                    const json& t = x[k];
+                    const std::string pk = Reader::child(q, k);
+                    if (!t.is_array() || t.size() != 3) {
+                        r.error(pk, "expected a triangle [i, j, k] of particle indices, found " + describe(t));
+                        continue;
+                    }
+                    Face f{};
+                    bool good = true;
+                    for (std::size_t c = 0; c < 3; ++c) {
+                        auto i = r.integer(t[c], Reader::child(pk, c), range.c_str(), [&](auto x_) { return x_ >= 0 && std::size_t(x_) < count; });
+                        if (i) f[c] = std::uint32_t(*i);
+                        else good = false;
+                    }
+                    if (!good) continue;
+                    if (f[0] == f[1] || f[1] == f[2] || f[0] == f[2]) {
+                        r.error(pk, "expected three different particles, found " + t.dump());
+                        continue;
+                    }
+                    b.cage.surface.push_back(f);
+                }
+            });
         }
     } else if (sources == 1 && v.contains("mesh_cage")) {
         const std::string p = Reader::child(ptr, "mesh_cage");
