@@ -1,22 +1,29 @@
 #!/usr/bin/env bash
-# Installs what is missing, builds Release and runs the default impact scene into out/impact/.
-# Ends with a chart (stats.png) and, where the renderer is built, a strip of frames (impact.png).
+# Installs what is missing, builds Release and runs the showcase into out/showcase/: an
+# aluminium crate (a 43k-triangle render mesh) struck by a ball keeps a dent, a soft rubber
+# block squashes under another and springs back.
+# Writes the run (summary.json, final.json, stats.csv, OBJ frames, a .glb), the chart
+# (stats.png), and, where the renderer is built, the strip (strip.png: before, impact,
+# after, end), a video (showcase.mp4, three times slower than real time) and every frame.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup.sh
 scripts/build.sh --target pbdeform_cli
-scene=examples/impact.json
-out=out/impact
-rm -rf "$out"
-build/pbdeform run "$scene" --out "$out" --obj-every 5
-echo "demo: results in $out/ (summary.json, final.json, stats.csv, frames/*.obj)"
+scene=examples/showcase.json
+out=out/showcase
+mkdir -p "$out"
+build/pbdeform run "$scene" --out "$out" --obj-every 5 --gltf "$out/showcase.glb"
+echo "demo: results in $out/ (summary.json, final.json, stats.csv, frames/*.obj, showcase.glb)"
 build/pbdeform plot "$out"
 echo "demo: chart of energy, strain and broken links: $out/stats.png"
 # Pictures need the renderer (PBDEFORM_BUILD_VIEWER); without it render says so and exits 2.
 rc=0
-build/pbdeform render "$scene" --out "$out/render" --every 2 --quiet --strip "$out/impact.png" || rc=$?
+build/pbdeform render "$scene" --out "$out/render" --every 2 --strip "$out/strip.png" \
+  --mp4 "$out/showcase.mp4" --slow 3 || rc=$?
 if [ "$rc" -eq 0 ]; then
-  echo "demo: frames before, during and after the hit: $out/impact.png (every frame: $out/render/frames/)"
+  echo "demo: before, impact, after and end: $out/strip.png"
+  echo "demo: the video: $out/showcase.mp4 (every frame: $out/render/frames/)"
+  echo "demo: look closer: build/pbdeform render $scene --out $out/close --view contact --strip $out/close.png"
 elif [ "$rc" -ne 2 ]; then
   exit "$rc"
 fi

@@ -34,7 +34,7 @@ namespace pbdeform::cli {
 
 const char* const kRenderUsage =
     "       pbdeform render SCENE.json --out DIR [--width W] [--height H] [--every K] [--duration S]\n"
-    "                       [--mp4 [FILE.mp4]] [--strip FILE.png] [--camera EX,EY,EZ,TX,TY,TZ] [--fov DEG]\n"
+    "                       [--mp4 [FILE.mp4]] [--slow F] [--strip FILE.png] [--camera EX,EY,EZ,TX,TY,TZ] [--fov DEG]\n"
     "                       [--follow BODY] [--view auto|contact|fixed] [--dots] [--colour auto|strain|plain] [--quiet]\n";
 
 const char* const kRenderAbout = "run a scene and draw it offscreen: PNG frames, a strip of four moments, a video";
@@ -94,7 +94,7 @@ bool parse_camera(const std::string& text, Vec3& eye, Vec3& target) {
 
 int cmd_render(int argc, char** argv) {
     std::string scene_file, out_text, strip, width_text, height_text, every_text, duration_text, mp4, camera_text, fov_text,
-        follow, view_text = "auto", colour_text = "auto";
+        follow, slow_text, view_text = "auto", colour_text = "auto";
     bool quiet = false, dots = false;
     // --mp4 takes a file only when the next word names one (ends in .mp4): `--mp4 SCENE` stays a flag.
     const std::string default_mp4 = "\x01render.mp4";
@@ -115,6 +115,7 @@ int cmd_render(int argc, char** argv) {
                                      "deformation, 0.3 s after it, the end")->type_name("FILE.png");
     app.add_option("--mp4", mp4, "also write a video of the drawn frames with ffmpeg (default DIR/render.mp4)")
         ->type_name("[FILE.mp4]");
+    app.add_option("--slow", slow_text, "the video plays F times slower than real time, 1 to 100 (default 1)")->type_name("F");
     app.add_option("--camera", camera_text, "eye and target, in metres (default: automatic framing)")
         ->type_name("EX,EY,EZ,TX,TY,TZ");
     app.add_option("--fov", fov_text, "vertical field of view in degrees, 1 to 170 (default 45)")->type_name("DEG");
@@ -134,7 +135,7 @@ int cmd_render(int argc, char** argv) {
                                  {"--width", "--width needs an integer in 16..8192"}, {"--height", "--height needs an integer in 16..8192"},
                                  {"--every", "--every needs an integer >= 1"},  {"--duration", "--duration needs a number of seconds >= 0"},
                                  {"--camera", "--camera needs EX,EY,EZ,TX,TY,TZ (eye and target, m)"},
-                                 {"--fov", "--fov needs degrees in 1..170"},    {"--follow", "--follow needs a body name"},
+                                 {"--fov", "--fov needs degrees in 1..170"},    {"--slow", "--slow needs a factor in 1..100"},    {"--follow", "--follow needs a body name"},
                                  {"--view", "--view needs auto, contact or fixed"},
                                  {"--colour", "--colour needs auto, strain or plain"}};
     Extras extras;
@@ -159,6 +160,8 @@ int cmd_render(int argc, char** argv) {
     }
     if (!fov_text.empty() && !(parse_number(fov_text, request.fov_deg) && request.fov_deg >= 1 && request.fov_deg <= 170))
         return bad(needs.at("--fov"));
+    double slow = 1;
+    if (!slow_text.empty() && !(parse_number(slow_text, slow) && slow >= 1 && slow <= 100)) return bad(needs.at("--slow"));
     if (view_text == "auto") request.view = render::CameraRequest::View::automatic;
     else if (view_text == "contact") request.view = render::CameraRequest::View::contact;
     else if (view_text == "fixed") request.view = render::CameraRequest::View::fixed;
@@ -216,9 +219,10 @@ int cmd_render(int argc, char** argv) {
         for (const auto& p : picks) wanted.insert(p.frame);
 
     render::VideoWriter video;
+    const double fps = 1.0 / (double(dt) * every * slow);
     if (want_mp4) {
         if (auto ffmpeg = render::find_on_path("ffmpeg")) {
-            if (!video.open(*ffmpeg, mp4_file, width, height, 1.0 / (double(dt) * every))) {
+            if (!video.open(*ffmpeg, mp4_file, width, height, fps)) {
                 std::cerr << "pbdeform: render: --mp4: " << video.error() << '\n';
                 return 1;
             }
@@ -298,7 +302,7 @@ int cmd_render(int argc, char** argv) {
             std::cerr << "pbdeform: render: --mp4: " << video.error() << '\n';
             return 1;
         }
-        report["video"] = {{"file", mp4_file.string()}, {"frames", count}, {"fps", 1.0 / (double(dt) * every)}};
+        report["video"] = {{"file", mp4_file.string()}, {"frames", count}, {"fps", fps}};
         if (!quiet) std::cerr << "pbdeform: render: " << mp4_file.string() << " (" << count << " frames)\n";
     }
     std::ofstream(out / "render.json") << report.dump(2) << '\n';
