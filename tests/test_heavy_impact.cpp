@@ -5,10 +5,13 @@
 
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <map>
+#include <string>
 #include <utility>
 
 #include "heavy_impact_util.h"
+#include "pbdeform/executor.h"
 #include "pbdeform/scene.h"
 
 using namespace pbdeform;
@@ -86,4 +89,95 @@ TEST(HeavyImpactSweep, PrintsTheSpeedsHeld) {
                     std::printf("%d %.2f %d %.0f | %.0f %.1f %.1f | %.0f\n", it, s * 100, layers, ratio, held, energy, deepest * 100, failed);
                     std::fflush(stdout);
                 }
+}
+
+namespace {
+
+struct Case {
+    float spacing;
+    int layers;
+    float ratio;
+    float compliance = 1e-6f;
+};
+
+void expect_held(const SlabHit& c) {
+    const test::SlabResult r = test::run_slab_hit(c);
+    std::printf("%d iterations, %.2f cm cells, %d layers, mass ratio %.0f, compliance %.0e, %.0f m/s: %s, deepest %.1f cm, "
+                "slab %.1f cm past its back, leaves at %.1f m/s, slab took %.0f J\n",
+                c.iterations, double(c.spacing) * 100, c.layers, double(c.mass_ratio), double(c.compliance), double(c.speed),
+                r.held ? "held" : "NOT held", double(r.deepest) * 100, double(r.slab_travel) * 100, double(-r.final_vz),
+                double(r.slab_energy));
+    EXPECT_FALSE(r.through) << "the ball passed the slab";
+    EXPECT_TRUE(r.held) << "the ball must end in front of the slab, coming back or at rest";
+}
+
+SlabHit hit(const Case& k, int iterations, float speed) {
+    return {.spacing = k.spacing, .layers = k.layers, .mass_ratio = k.ratio, .iterations = iterations, .speed = speed,
+            .width = std::clamp(40 * k.spacing, 0.5f, 1.0f), .compliance = k.compliance};
+}
+
+// Cells from a quarter to two ball radii, 2 to 5 layers, mass ratios 100 to 500.
+const Case kSlabs[] = {{0.0125f, 2, 500}, {0.0125f, 5, 500}, {0.025f, 2, 500}, {0.025f, 5, 500}, {0.05f, 2, 500},
+                       {0.05f, 3, 265},   {0.05f, 3, 100},   {0.05f, 5, 500}, {0.1f, 2, 500},   {0.1f, 5, 500}};
+// One and two layers, nearly inextensible and softer.
+const Case kShells[] = {{0.025f, 1, 265}, {0.05f, 1, 265},       {0.1f, 1, 265},        {0.025f, 2, 265},
+                        {0.05f, 2, 265},  {0.1f, 2, 265},        {0.05f, 1, 265, 1e-4f}, {0.1f, 1, 265, 1e-4f},
+                        {0.05f, 2, 265, 1e-4f}};
+
+std::string name(const ::testing::TestParamInfo<Case>& i) {
+    const Case& k = i.param;
+    return std::to_string(int(k.spacing * 1000 + 0.5f)) + "mm_" + std::to_string(k.layers) + "layers_ratio" +
+           std::to_string(int(k.ratio)) + (k.compliance > 1e-6f ? "_soft" : "");
+}
+
+}  // namespace
+
+class StoppingPower : public ::testing::TestWithParam<Case> {};
+
+TEST_P(StoppingPower, FourIterationsHoldFiftyMetresASecond) { expect_held(hit(GetParam(), 4, 50)); }
+TEST_P(StoppingPower, OneIterationHoldsTwentyMetresASecond) { expect_held(hit(GetParam(), 1, 20)); }
+
+INSTANTIATE_TEST_SUITE_P(Slabs, StoppingPower, ::testing::ValuesIn(kSlabs), name);
+
+class ThinShell : public ::testing::TestWithParam<Case> {};
+
+TEST_P(ThinShell, OneIterationHoldsTwentyMetresASecond) { expect_held(hit(GetParam(), 1, 20)); }
+
+INSTANTIATE_TEST_SUITE_P(Shells, ThinShell, ::testing::ValuesIn(kShells), name);
+
+TEST(HeavyImpact, BitIdenticalOnOneAndTwoThreadsAndAfterASnapshot) {
+    // The stopping case on 1 and 2 workers, and continued from a snapshot taken mid-hit.
+    const auto run = [](int threads, bool snapshot) {
+        World w({.substeps = 10, .iterations = 2});
+        BodySettings b;
+        b.name = "slab";
+        b.cage = cage::lattice({-0.5f, -0.5f, 0}, {0.5f, 0.5f, 0.1f}, 0.05f, 26);
+        b.mass = 5;
+        b.radius = 0.025f;
+        b.link_compliance = 1e-6f;
+        for (std::uint32_t i = 0; i < b.cage.positions.size(); ++i)
+            if (std::fabs(b.cage.positions[i].x) > 0.49f || std::fabs(b.cage.positions[i].y) > 0.49f) b.fixed.push_back(i);
+        auto slab = w.add_body(b);
+        ColliderSettings s{.shape = Sphere{{0, 0, -0.1f}, 0.05f}, .motion = Motion::dynamic, .mass = 1, .velocity = {0, 0, 30}};
+        auto ball = w.add_collider(s);
+        w.add_collider({.shape = Box{{0.3f, 0, -0.2f}, {0.05f, 0.05f, 0.05f}}, .motion = Motion::dynamic, .mass = 0.5f,
+                        .velocity = {-8, 0, 12}});
+        auto exec = make_tbb_executor(threads);
+        w.set_executor(exec.get());
+        for (int f = 0; f < 4; ++f) w.step(1.0f / 60);
+        if (snapshot) {
+            const std::vector<std::byte> snap = w.save_snapshot();
+            for (int f = 0; f < 3; ++f) w.step(1.0f / 60);
+            w.restore_snapshot(snap);
+        }
+        for (int f = 0; f < 8; ++f) w.step(1.0f / 60);
+        std::vector<Vec3> out = w.positions(slab);
+        out.push_back(w.collider_state(ball).position);
+        out.push_back(w.collider_state(ball).velocity);
+        return out;
+    };
+    const std::vector<Vec3> one = run(1, false), two = run(2, false), restored = run(2, true);
+    ASSERT_EQ(one.size(), two.size());
+    EXPECT_EQ(std::memcmp(one.data(), two.data(), one.size() * sizeof(Vec3)), 0);
+    EXPECT_EQ(std::memcmp(one.data(), restored.data(), one.size() * sizeof(Vec3)), 0);
 }
