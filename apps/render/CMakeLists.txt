@@ -69,7 +69,7 @@ if(PBDEFORM_BUILD_TESTS)
   include(GoogleTest)
   add_executable(pbdeform_render_tests test_render.cpp)
   target_compile_options(pbdeform_render_tests PRIVATE ${PBDEFORM_WARNINGS})
-  target_link_libraries(pbdeform_render_tests PRIVATE pbdeform pbdeform_image GTest::gtest_main)
+  target_link_libraries(pbdeform_render_tests PRIVATE pbdeform pbdeform_image GTest::gtest_main nlohmann_json::nlohmann_json)
   target_compile_definitions(pbdeform_render_tests PRIVATE
     PBDEFORM_SOURCE_DIR="${PROJECT_SOURCE_DIR}" PBDEFORM_CLI="$<TARGET_FILE:pbdeform_cli>")
   if(PBDEFORM_BUILD_VIEWER)
