@@ -150,6 +150,7 @@ struct BodySettings {
     std::vector<std::uint32_t> fixed;  // pinned particle indices (inverse mass 0)
     TetMaterial tets;                  // with cage.tets
     ShapeMatchingSettings shape_matching;
+    std::uint64_t user_data = 0;       // the host's own (an entity id, a pointer); never read
 };
 
 // Collider shapes, in world space at creation.
@@ -192,6 +193,7 @@ struct ColliderSettings {
     Vec3 velocity{0, 0, 0};            // m/s, dynamic: initial; kinematic: constant
     Vec3 angular_velocity{0, 0, 0};    // rad/s, same
     float spawn_time = 0;              // s: absent from the world before this time
+    std::uint64_t user_data = 0;       // the host's own; never read
 };
 
 }  // namespace pbdeform

@@ -90,11 +90,19 @@ public:
     World& operator=(const World&) = delete;
 
     BodyId add_body(const BodySettings& body);
+    // The body placed at a spawn pose: its particles (and with them its rest shape) moved by
+    // pose, its velocity turned with it. Many instances of one BodySettings at many places.
+    BodyId add_body(const BodySettings& body, const Transform& pose);
     // add_body for each, in order, with the link layout rebuilt once for the batch (a scene
     // of many bodies loads in time linear in their number, not quadratic). Every body is
     // checked first: on a throw the World is unchanged.
     std::vector<BodyId> add_bodies(std::span<const BodySettings> bodies);
     ColliderId add_collider(const ColliderSettings& collider);
+    // Takes a body or collider out; the others step on exactly as in a World that never had
+    // it (bit for bit), and its id, like every copy of it, is stale from now on. body_at and
+    // collider_at count the ones left, in creation order.
+    void remove_body(BodyId id);
+    void remove_collider(ColliderId id);
 
     // Advances by dt (s) in settings().substeps substeps.
     void step(float dt);
@@ -137,6 +145,11 @@ public:
     BodyId body_at(std::size_t i) const;
     ColliderId collider_at(std::size_t i) const;
     const BodySettings& body_settings(BodyId id) const;
+    // The host's value for a body or collider (BodySettings / ColliderSettings::user_data).
+    std::uint64_t user_data(BodyId id) const;
+    std::uint64_t user_data(ColliderId id) const;
+    void set_user_data(BodyId id, std::uint64_t value);
+    void set_user_data(ColliderId id, std::uint64_t value);
     const ColliderSettings& collider_settings(ColliderId id) const;
     ColliderState collider_state(ColliderId id) const;
     Vec3 collider_linear_momentum(ColliderId id) const;              // 0 unless dynamic

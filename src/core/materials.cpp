@@ -166,6 +166,70 @@ void MaterialState::add_body(const BodySettings& b, std::uint32_t first, const s
     index_members();
 }
 
+namespace {
+
+template <class T>
+void erase_range(std::vector<T>& v, std::size_t from, std::size_t to, std::size_t expected_size) {
+    if (v.size() == expected_size) v.erase(v.begin() + std::ptrdiff_t(from), v.begin() + std::ptrdiff_t(to));
+}
+
+// Takes the clusters holding particles [first, first + count) out of `s` (one body's: they are
+// contiguous, since bodies append theirs) and moves later particle indices down by count.
+void remove_clusters(constraints::ShapeMatchArrays& s, std::uint32_t first, std::uint32_t count, std::size_t world_particles) {
+    const auto inside = [&](std::uint32_t i) { return i >= first && i < first + count; };
+    const std::size_t clusters = s.clusters(), members = s.member.size(), entries = s.particle.size();
+    std::size_t c0 = clusters, c1 = clusters;
+    for (std::size_t c = 0; c < clusters; ++c)
+        if (s.begin[c] < s.begin[c + 1] && inside(s.member[s.begin[c]])) {
+            if (c0 == clusters) c0 = c;
+            c1 = c + 1;
+        }
+    if (c0 < clusters) {
+        const std::uint32_t m0 = s.begin[c0], m1 = s.begin[c1];
+        erase_range(s.member, m0, m1, members);
+        erase_range(s.weight, m0, m1, members), erase_range(s.share, m0, m1, members);
+        erase_range(s.q0, m0, m1, members), erase_range(s.q, m0, m1, members);
+        erase_range(s.rest_centre, c0, c1, clusters), erase_range(s.rot, c0, c1, clusters);
+        erase_range(s.aqq_inv, c0, c1, clusters), erase_range(s.sp, c0, c1, clusters);
+        erase_range(s.yield, c0, c1, clusters), erase_range(s.max_plastic, c0, c1, clusters);
+        erase_range(s.creep_rate, c0, c1, clusters), erase_range(s.free_flow, c0, c1, clusters);
+        s.begin.erase(s.begin.begin() + std::ptrdiff_t(c0) + 1, s.begin.begin() + std::ptrdiff_t(c1) + 1);
+        for (std::size_t c = c0 + 1; c < s.begin.size(); ++c) s.begin[c] -= m1 - m0;
+    }
+    std::size_t e0 = entries, e1 = entries;
+    for (std::size_t k = 0; k < entries; ++k)
+        if (inside(s.particle[k])) {
+            if (e0 == entries) e0 = k;
+            e1 = k + 1;
+        }
+    if (e0 < entries) {
+        erase_range(s.particle, e0, e1, entries), erase_range(s.omega2, e0, e1, entries);
+        erase_range(s.exact, e0, e1, entries), erase_range(s.damping, e0, e1, entries);
+        erase_range(s.offset, e0, e1, entries), erase_range(s.damping_z, e0, e1, entries);
+    }
+    for (auto& i : s.member)
+        if (i >= first + count) i -= count;
+    for (auto& i : s.particle)
+        if (i >= first + count) i -= count;
+    constraints::index_shape_matching(s, world_particles);
+}
+
+}  // namespace
+
+void MaterialState::remove_body(std::size_t body, std::uint32_t first, std::uint32_t count, std::size_t world_particles) {
+    // Tets: the body's go; rebuild_tets lays the rest out again with their plastic state.
+    const bool had_tets = !bodies[body].tets.empty();
+    bodies[body] = BodyTets{};
+    for (std::size_t b = body + 1; b < bodies.size(); ++b) bodies[b].first -= count;
+    if (had_tets || tets.size() > 0) rebuild_tets();
+    if (sm.clusters() == 0 && sm_coarse.clusters() == 0 && plastic_rest.empty()) return;
+    remove_clusters(sm, first, count, world_particles);
+    remove_clusters(sm_coarse, first, count, world_particles);
+    if (plastic_rest.size() >= std::size_t(first) + count)  // it covers the bodies up to the last clustered one
+        plastic_rest.erase(plastic_rest.begin() + first, plastic_rest.begin() + first + count);
+    index_members();
+}
+
 // Clusters of one body into `out`: each member weighs its mass over its cluster count there, so
 // the average of the goals conserves momentum.
 void MaterialState::append_clusters(constraints::ShapeMatchArrays& out, const std::vector<std::vector<std::uint32_t>>& clusters,

@@ -50,6 +50,11 @@ struct MaterialState {
     // After the World placed the body's particles at [first, first + n) with `masses`.
     void add_body(const BodySettings& body, std::uint32_t first, const std::vector<float>& masses, std::size_t world_particles);
 
+    // The World took particles [first, first + count) of body `body` out and moved the later
+    // ones down by count (world_particles remain): its tets and clusters go, the rest keep
+    // their runtime state.
+    void remove_body(std::size_t body, std::uint32_t first, std::uint32_t count, std::size_t world_particles);
+
     bool empty() const { return tets.size() == 0 && sm.clusters() == 0 && sm_coarse.clusters() == 0; }
     // Draws this substep's colour order (from the seed and the substep counter, or once for
     // symmetric sweeps) and resets the multipliers.

@@ -678,6 +678,7 @@ void World::State::run_stage(const core::Stage& stage, std::size_t piece, std::s
     }
     case kAfterIteration: {
         if (!fixed.empty()) contacts.merge_staged(n, contact_pieces);
+        if (!fixed.empty()) solve_fixed_surface();
         // Attachments: C = |x - target| with compliance, before the pins, which still win.
         for (const auto& a : attachments) {
             P4& p = x[a.particle];
@@ -757,6 +758,21 @@ World& World::operator=(World&&) noexcept = default;
 
 BodyId World::add_body(const BodySettings& body) {
     return add_bodies(std::span<const BodySettings>(&body, 1)).front();
+}
+
+BodyId World::add_body(const BodySettings& body, const Transform& pose) {
+    s_->not_while_stepping("add_body");
+    if (!is_finite(pose.translation) || !is_finite(pose.scale) || !(pose.scale.x > 0 && pose.scale.y > 0 && pose.scale.z > 0))
+        fail("body '" + body.name + "': the spawn pose needs a finite translation and a scale > 0");
+    const Quat& q = pose.rotation;
+    const float q2 = q.w * q.w + q.x * q.x + q.y * q.y + q.z * q.z;
+    if (!(q2 > 1e-12f) || !std::isfinite(q2)) fail("body '" + body.name + "': the spawn pose's rotation must be a non-zero quaternion");
+    Transform t = pose;
+    t.rotation = normalize(q);
+    BodySettings placed = body;
+    for (Vec3& p : placed.cage.positions) p = t.apply(p);
+    placed.velocity = rotate(t.rotation, body.velocity);
+    return add_body(placed);
 }
 
 namespace {
@@ -920,6 +936,7 @@ ColliderId World::add_collider(const ColliderSettings& collider) {
         s.rigids.push_back(collision::make_rigid(collider));
     }
     s.collider_generation.push_back(s.first_generation());
+    s.collider_removed.push_back(0);
     reserve_rigid_scratch(s);
     return {std::uint32_t(s.collider_settings.size() - 1), s.first_generation()};
 }
@@ -1059,8 +1076,8 @@ void World::set_kinematic_target(ColliderId id, Vec3 position, Quat rotation, fl
 
 const WorldSettings& World::settings() const { return s_->settings; }
 double World::time() const { return s_->time; }
-std::size_t World::body_count() const { return s_->bodies.size(); }
-std::size_t World::collider_count() const { return s_->collider_settings.size(); }
+std::size_t World::body_count() const { return s_->bodies.size() - s_->removed_bodies; }
+std::size_t World::collider_count() const { return s_->collider_settings.size() - s_->removed_colliders; }
 std::size_t World::particle_count() const { return s_->x.size(); }
 std::size_t World::link_count() const { return s_->links.size(); }
 std::size_t World::tet_count() const { return s_->materials.tets.size(); }
@@ -1077,14 +1094,23 @@ std::vector<std::string> World::material_warnings(float dt) const {
 }
 
 BodyId World::body_at(std::size_t i) const {
-    if (i >= s_->bodies.size()) fail("body index out of range");
-    return {std::uint32_t(i), s_->bodies[i].generation};
+    if (i >= body_count()) fail("body index out of range");
+    const std::size_t k = s_->live_slot(i, false);
+    return {std::uint32_t(k), s_->bodies[k].generation};
 }
 ColliderId World::collider_at(std::size_t i) const {
-    if (i >= s_->collider_settings.size()) fail("collider index out of range");
-    return {std::uint32_t(i), s_->collider_generation[i]};
+    if (i >= collider_count()) fail("collider index out of range");
+    const std::size_t k = s_->live_slot(i, true);
+    return {std::uint32_t(k), s_->collider_generation[k]};
 }
 const BodySettings& World::body_settings(BodyId id) const { return s_->body(id).settings; }
+std::uint64_t World::user_data(BodyId id) const { return s_->body(id).settings.user_data; }
+std::uint64_t World::user_data(ColliderId id) const { return s_->collider_settings[s_->collider(id)].user_data; }
+void World::set_user_data(BodyId id, std::uint64_t value) {
+    (void)s_->body(id);
+    s_->bodies[id.index].settings.user_data = value;
+}
+void World::set_user_data(ColliderId id, std::uint64_t value) { s_->collider_settings[s_->collider(id)].user_data = value; }
 const ColliderSettings& World::collider_settings(ColliderId id) const { return s_->collider_settings[s_->collider(id)]; }
 
 ColliderState World::collider_state(ColliderId id) const {

@@ -119,7 +119,9 @@ struct World::State {
         std::vector<std::uint32_t> link_slot;     // body-local link -> index in `links`, UINT32_MAX: broken
         std::vector<std::uint8_t> link_broken;    // body-local link -> snapped
         std::uint32_t broken_count = 0;
+        bool removed = false;  // an empty slot left by remove_body
     };
+    std::size_t removed_bodies = 0;
     std::vector<BodyRec> bodies;
     std::vector<float> body_friction, body_restitution, body_damping_factor;
 
@@ -131,6 +133,17 @@ struct World::State {
     };
     std::vector<ColliderSlot> collider_slot;
     std::vector<std::uint32_t> collider_generation;
+    std::vector<std::uint8_t> collider_removed;  // 1: a slot left by remove_collider
+    std::size_t removed_colliders = 0;
+    // The i-th live body or collider, in creation order (slot i while nothing was removed).
+    std::size_t live_slot(std::size_t i, bool colliders) const {
+        const std::size_t removed = colliders ? removed_colliders : removed_bodies;
+        if (removed == 0) return i;
+        const std::size_t slots = colliders ? collider_settings.size() : bodies.size();
+        for (std::size_t k = 0; k < slots; ++k)
+            if (!(colliders ? collider_removed[k] != 0 : bodies[k].removed) && i-- == 0) return k;
+        return slots;
+    }
     std::vector<collision::ColliderRt> fixed;
     std::vector<std::unique_ptr<collision::MeshBvh>> meshes;  // hierarchies of mesh colliders
     std::vector<collision::Rigid> rigids;
@@ -142,6 +155,7 @@ struct World::State {
     collision::SoftSurface surface;
     void rebuild_surface();
     void solve_rigid_surface(std::size_t r);
+    void solve_fixed_surface();  // the fixed spheres, boxes and capsules against the surfaces
     // Rigid bodies against each other (collision/rigid_pairs.h), this substep's contacts.
     std::vector<collision::RigidPairContact> rigid_pair_contacts;
 
