@@ -181,3 +181,27 @@ TEST(HeavyImpact, BitIdenticalOnOneAndTwoThreadsAndAfterASnapshot) {
     EXPECT_EQ(std::memcmp(one.data(), two.data(), one.size() * sizeof(Vec3)), 0);
     EXPECT_EQ(std::memcmp(one.data(), restored.data(), one.size() * sizeof(Vec3)), 0);
 }
+
+TEST(Surface, FixedRodDoesNotSlipBetweenParticles) {
+    // A coarse cube with small particles (6 cm gaps between their spheres) dropped across two
+    // fixed 2 cm rods, each between two particle columns: its bottom face rests on them.
+    for (bool with_surface : {true, false}) {
+        World w({.substeps = 10});
+        BodySettings b;
+        b.name = "cube";
+        b.cage = cage::lattice({-0.15f, 0.1f, -0.15f}, {0.15f, 0.4f, 0.15f}, 0.1f, 26);
+        if (!with_surface) b.cage.surface.clear();
+        b.mass = 1;
+        b.radius = 0.02f;
+        b.link_compliance = 1e-6f;
+        auto cube = w.add_body(b);
+        for (float x : {-0.1f, 0.1f}) w.add_collider({Capsule{{x, 0.05f, -1}, {x, 0.05f, 1}, 0.01f}});
+        for (int f = 0; f < 90; ++f) w.step(1.0f / 60);
+        const float bottom = w.aabb(cube).min.y;
+        if (with_surface) {
+            EXPECT_GT(bottom, 0.05f) << "the rods went into the cube";
+        } else {
+            EXPECT_LT(bottom, 0.05f) << "the particles alone were expected to let the rods in";
+        }
+    }
+}

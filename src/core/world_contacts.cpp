@@ -19,4 +19,23 @@ void World::State::solve_rigid_surface(std::size_t r) {
     collision::solve_rigid_surface(ctx, rigids[r], surface, min_radius);
 }
 
+void World::State::solve_fixed_surface() {
+    if (surface.empty()) return;
+    const collision::ParticleMaterial mat{radius.data(), body_of.data(), body_friction.data(), body_restitution.data()};
+    const collision::SoftContext ctx{x.data(), x_prev.data(), mass.data(), mat, adj_begin.data(), adj.data(), step_h};
+    for (const collision::ColliderRt& c : fixed) {
+        if (c.type != collision::ShapeType::sphere && c.type != collision::ShapeType::box && c.type != collision::ShapeType::capsule)
+            continue;  // planes and meshes: the particles' own contacts leave no gap to slip through
+        // A body that never moves, for the rigid bodies' surface contacts.
+        collision::Rigid still;
+        still.shape = c;
+        still.motion = Motion::fixed;
+        const Vec3 at = c.type == collision::ShapeType::capsule ? c.a + c.ab * 0.5f : c.center;
+        still.px = still.ppx = at.x, still.py = still.ppy = at.y, still.pz = still.ppz = at.z;
+        still.q = still.q_prev = c.type == collision::ShapeType::box ? c.rotation : Quat{};
+        still.capsule_half = 0.5f * length(c.ab);
+        collision::solve_rigid_surface(ctx, still, surface, min_radius);
+    }
+}
+
 }  // namespace pbdeform
