@@ -12,7 +12,7 @@ jobs=$(nproc 2>/dev/null || echo 2)
 ctest --test-dir build --output-on-failure -j "$jobs"
 
 # Sanitizers. The renderer and viewer stay out (no tests; the GL drivers are not ours) and
-# install_consumer too (it links a consumer without the sanitizer runtime).
+# the consumer projects too (they link without the sanitizer runtime).
 asan_cxx=g++
 sanitize="-fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer"
 if command -v clang++-14 >/dev/null; then
@@ -41,4 +41,4 @@ slow="$slow|Material\.DentsDoNotFollowTheBudget"
 slow="$slow|CliRobustness\.ResourceLimitsAreBadInput|CliRobustness\.GltfIsStreamed"
 ASAN_OPTIONS=detect_leaks=1:alloc_dealloc_mismatch=0:check_initialization_order=1:strict_init_order=1 \
 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
-  ctest --test-dir build-asan --output-on-failure -j "$jobs" -E "^install_consumer\$|$slow"
+  ctest --test-dir build-asan --output-on-failure -j "$jobs" -E "^(install_consumer|consumer_.*)\$|$slow"

@@ -29,9 +29,23 @@ if(TARGET pbdeform_cli AND EXISTS ${PBDEFORM_CONTRACT})
   endif()
 endif()
 
-# A consumer project configured and built against the installed package.
-add_test(NAME install_consumer
-  COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DBINARY_DIR=${PROJECT_BINARY_DIR}
-          -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/install_consumer -DCONFIG=$<CONFIG>
-          -P ${CMAKE_CURRENT_SOURCE_DIR}/install_consumer/run.cmake)
-set_tests_properties(install_consumer PROPERTIES TIMEOUT 600)
+# A game project built against pbdeform with -Wall -Wextra -Wpedantic -Werror: through the
+# installed package (static, shared and C, a debug-mode standard library), and with the source
+# as a subproject (install_consumer/CMakeLists.txt).
+set(consumer_modes static subproject)
+if(PBDEFORM_BUILD_SHARED)
+  list(APPEND consumer_modes shared debug_stl)
+endif()
+foreach(mode IN LISTS consumer_modes)
+  set(name install_consumer)
+  if(NOT mode STREQUAL "static")
+    set(name consumer_${mode})
+  endif()
+  add_test(NAME ${name}
+    COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DBINARY_DIR=${PROJECT_BINARY_DIR} -DMODE=${mode}
+            -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer_${mode} -DCONFIG=$<CONFIG>
+            -P ${CMAKE_CURRENT_SOURCE_DIR}/install_consumer/run.cmake)
+  set_tests_properties(${name} PROPERTIES TIMEOUT 900)
+endforeach()
+# The subproject compiles the library again: alone, so it does not starve the other tests.
+set_tests_properties(consumer_subproject PROPERTIES RUN_SERIAL TRUE)

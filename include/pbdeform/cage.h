@@ -47,8 +47,8 @@ struct MeshCageReport {
 };
 
 struct MeshCage {
-    Cage cage;
-    MeshCageReport report;
+    Cage cage{};
+    MeshCageReport report{};
 };
 
 // Particles on the grid points inside a closed mesh. The grid has spacing `spacing` and is

@@ -7,6 +7,8 @@
 #include <functional>
 #include <memory>
 
+#include "pbdeform/abi.h"
+
 namespace pbdeform {
 
 class TaskExecutor {

@@ -12,7 +12,7 @@
 namespace pbdeform {
 
 struct Material {
-    std::string preset;          // the preset it started from, or empty
+    std::string preset{};          // the preset it started from, or empty
     float density = 0;           // kg/m^3, > 0
     float youngs_modulus = 0;    // Pa, > 0
     float poisson = 0.3f;        // (-1, 0.5); shape matching realises about 0 whatever is asked

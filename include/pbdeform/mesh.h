@@ -12,17 +12,18 @@
 #include <string_view>
 #include <vector>
 
+#include "pbdeform/abi.h"
 #include "pbdeform/math.h"
 
 namespace pbdeform {
 
 // An indexed triangle mesh; each vertex carries one normal and one uv.
 struct Mesh {
-    std::string name;
-    std::vector<Vec3> positions;
-    std::vector<Vec3> normals;   // one per vertex, unit length; may be empty
-    std::vector<float> uvs;      // two per vertex (u, v with v up, as in OBJ); may be empty
-    std::vector<uint32_t> indices;  // three per triangle, counter-clockwise seen from outside
+    std::string name{};
+    std::vector<Vec3> positions{};
+    std::vector<Vec3> normals{};   // one per vertex, unit length; may be empty
+    std::vector<float> uvs{};      // two per vertex (u, v with v up, as in OBJ); may be empty
+    std::vector<uint32_t> indices{};  // three per triangle, counter-clockwise seen from outside
 };
 
 // A file that cannot be read as a mesh; what() is "FILE: what was wrong".
@@ -51,9 +52,9 @@ std::vector<std::string> mesh_node_names(const std::filesystem::path& path);
 // a regular file (no FIFO or device, which block or never end) of at most max_file_bytes,
 // refused before anything is read.
 struct MeshReadPolicy {
-    std::vector<std::filesystem::path> roots;  // empty: anywhere
+    std::vector<std::filesystem::path> roots{};  // empty: anywhere
     std::uintmax_t max_file_bytes = std::uintmax_t(1) << 30;
-    std::string hint;  // appended to the message that refuses a file outside the roots
+    std::string hint{};  // appended to the message that refuses a file outside the roots
 };
 // The policy load_mesh and load_mesh_from_memory follow on this thread while the guard
 // lives (load_scene sets one for the scene's folder); nested guards restore the outer one.

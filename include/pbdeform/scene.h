@@ -28,34 +28,34 @@ struct SolverSettings {
 };
 
 struct SceneCollider {
-    std::string type;  // "plane", "sphere", "box", "capsule"
-    ColliderSettings settings;
+    std::string type{};  // "plane", "sphere", "box", "capsule"
+    ColliderSettings settings{};
 };
 
 // A body's "skin": the render mesh (loaded and checked by the loader) and how to bind it.
 // The World never sees it; the command binds a Skin after make_world.
 struct SkinDesc {
-    std::filesystem::path mesh_file;  // as resolved against the scene file's folder
-    Mesh mesh;
-    SkinSettings settings;
+    std::filesystem::path mesh_file{};  // as resolved against the scene file's folder
+    Mesh mesh{};
+    SkinSettings settings{};
 };
 
 // A body made by "mesh_cage": which mesh, at what spacing, and what cage::from_mesh made.
 struct MeshCageDesc {
-    std::filesystem::path mesh_file;
+    std::filesystem::path mesh_file{};
     float spacing = 0;
-    cage::MeshCageReport report;
+    cage::MeshCageReport report{};
 };
 
 struct Scene {
-    std::filesystem::path file;
+    std::filesystem::path file{};
     double duration = 2.0;
-    SolverSettings solver;
-    std::vector<BodySettings> bodies;
-    std::vector<std::optional<SkinDesc>> skins;            // parallel to bodies
-    std::vector<std::optional<MeshCageDesc>> mesh_cages;   // parallel to bodies
-    std::vector<std::optional<MaterialReport>> materials;  // parallel to bodies: what "material" chose
-    std::vector<SceneCollider> colliders;
+    SolverSettings solver{};
+    std::vector<BodySettings> bodies{};
+    std::vector<std::optional<SkinDesc>> skins{};            // parallel to bodies
+    std::vector<std::optional<MeshCageDesc>> mesh_cages{};   // parallel to bodies
+    std::vector<std::optional<MaterialReport>> materials{};  // parallel to bodies: what "material" chose
+    std::vector<SceneCollider> colliders{};
     // FNV-1a of what decides a run from this scene: the JSON as parsed (without "duration",
     // "solver/threads" and "_" comments, whose changes leave a run's results as they are),
     // every body's particles, masses, links and tets, and every mesh collider's triangles.
@@ -66,8 +66,8 @@ struct Scene {
 // Either a scene or, when anything is wrong, every problem found, one line each:
 // "FILE: /json/pointer: what was expected, what was found".
 struct SceneResult {
-    std::optional<Scene> scene;
-    std::vector<std::string> errors;
+    std::optional<Scene> scene{};
+    std::vector<std::string> errors{};
     bool ok() const { return scene.has_value(); }
 };
 
@@ -83,8 +83,8 @@ struct SceneLimits {
     // Where the mesh files a scene names, and the buffers and images a glTF of them names,
     // may be (symlinks followed; data: URIs always allowed): empty (the default) anywhere.
     // The command passes the scene's folder and its --allow-outside paths.
-    std::vector<std::filesystem::path> read_roots;
-    std::string outside_hint;  // appended to the message that refuses a file outside them
+    std::vector<std::filesystem::path> read_roots{};
+    std::string outside_hint{};  // appended to the message that refuses a file outside them
 };
 
 // A message part as one line of valid UTF-8: control characters written as escapes (`\n`,

@@ -9,6 +9,7 @@
 #include <variant>
 #include <vector>
 
+#include "pbdeform/abi.h"
 #include "pbdeform/math.h"
 
 namespace pbdeform {
@@ -43,17 +44,17 @@ using Face = std::array<std::uint32_t, 3>;
 // from a scene's "particles", or by hand. link_colours is optional: links of one colour
 // share no particle (cage::lattice fills it; otherwise the World colours greedily).
 struct Cage {
-    std::vector<Vec3> positions;
-    std::vector<float> masses;  // per particle (kg); empty: total mass spread evenly
-    std::vector<Link> links;
-    std::vector<std::uint16_t> link_colours;
+    std::vector<Vec3> positions{};
+    std::vector<float> masses{};  // per particle (kg); empty: total mass spread evenly
+    std::vector<Link> links{};
+    std::vector<std::uint16_t> link_colours{};
     std::array<int, 3> lattice_dims{0, 0, 0};  // grid counts when built on a lattice
-    std::vector<Tet> tets;  // used when BodySettings::tets.model is not none (cage::lattice_tets)
+    std::vector<Tet> tets{};  // used when BodySettings::tets.model is not none (cage::lattice_tets)
     // The body's boundary as triangles of particle indices, counter-clockwise seen from outside,
     // that rigid bodies collide with so they cannot pass between particles (cage::lattice and
     // cage::from_mesh fill it; empty: particles collide as spheres only). A surface where some
     // edge has one triangle (a sheet) is two-sided.
-    std::vector<Face> surface;
+    std::vector<Face> surface{};
 };
 
 // Permanent deformation of links, node/beam style (DESIGN.md "Permanent deformation"). All
@@ -85,7 +86,7 @@ struct TetMaterial {
     float compliance = 0;         // volume model
     float youngs_modulus = 1e6f;  // neo_hookean, Pa, > 0
     float poisson = 0.3f;         // neo_hookean, [0, 0.5)
-    LinkPlasticity plastic;       // the same fields, strains of the tet's stretch
+    LinkPlasticity plastic{};       // the same fields, strains of the tet's stretch
 };
 
 // Shape matching (Müller et al. 2005): clusters pulled toward their best rigid fit. Clusters
@@ -127,12 +128,12 @@ struct ShapeMatchingSettings {
     // moves toward its place in the fit, so the rest shape can take any dent, not only the
     // cluster's affine stretch; `max` bounds the rms plastic offset the same way.
     bool free_plastic = false;
-    LinkPlasticity plastic;
+    LinkPlasticity plastic{};
 };
 
 struct BodySettings {
-    std::string name;
-    Cage cage;
+    std::string name{};
+    Cage cage{};
     float mass = 1.0f;               // total mass when cage.masses is empty (kg)
     float radius = 0.01f;            // contact radius of every particle (m)
     Vec3 velocity{0, 0, 0};          // initial velocity (m/s)
@@ -140,16 +141,16 @@ struct BodySettings {
     float restitution = 0.0f;        // [0, 1]
     float damping = 0.0f;            // 1/s: velocities decay like exp(-damping t)
     float link_compliance = 0.0f;    // m/N, 0 = rigid links
-    LinkPlasticity plastic;
+    LinkPlasticity plastic{};
     // Particle-particle contacts: with other bodies (on by default) and within this body
     // (self-collision; linked pairs and pairs closer than their radii at rest are skipped).
     bool collide_with_bodies = true;
     bool self_collision = false;
     float break_strain = 0;          // a link snaps when stretched past this strain (against
                                      // its original length); 0: unbreakable
-    std::vector<std::uint32_t> fixed;  // pinned particle indices (inverse mass 0)
-    TetMaterial tets;                  // with cage.tets
-    ShapeMatchingSettings shape_matching;
+    std::vector<std::uint32_t> fixed{};  // pinned particle indices (inverse mass 0)
+    TetMaterial tets{};                  // with cage.tets
+    ShapeMatchingSettings shape_matching{};
     std::uint64_t user_data = 0;       // the host's own (an entity id, a pointer); never read
 };
 
@@ -174,8 +175,8 @@ struct Capsule {
 // A static triangle mesh (fixed colliders only). Closed meshes have an inside; open ones a
 // front side (the side their triangles' normals, counter-clockwise winding, face).
 struct TriangleMesh {
-    std::vector<Vec3> positions;
-    std::vector<std::uint32_t> indices;  // 3 per triangle
+    std::vector<Vec3> positions{};
+    std::vector<std::uint32_t> indices{};  // 3 per triangle
 };
 using Shape = std::variant<Plane, Sphere, Box, Capsule, TriangleMesh>;
 

@@ -25,37 +25,37 @@
 namespace pbdeform {
 
 struct Aabb {
-    Vec3 min, max;
+    Vec3 min{}, max{};
 };
 
 // Where the state first stopped being finite.
 struct NonFinite {
-    BodyId body;
+    BodyId body{};
     std::uint32_t particle = 0;  // index within the body
 };
 
 // Where a collider is and how it moves (fixed ones: position and zero velocities).
 struct ColliderState {
-    Vec3 position;  // centre (sphere, box), segment midpoint (capsule), origin (plane)
-    Quat rotation;
-    Vec3 velocity, angular_velocity;
+    Vec3 position{};  // centre (sphere, box), segment midpoint (capsule), origin (plane)
+    Quat rotation{};
+    Vec3 velocity{}, angular_velocity{};
     bool active = true;  // false before its spawn_time
 };
 
 // Something a game may react to, reported by the step it happened in.
 struct LinkEvent {
     enum class Kind : std::uint8_t { broke };
-    double time;         // s
-    BodyId body;
-    std::uint32_t link;  // index into the body's original links (BodySettings::cage.links)
-    Kind kind;
+    double time{};         // s
+    BodyId body{};
+    std::uint32_t link{};  // index into the body's original links (BodySettings::cage.links)
+    Kind kind{};
 };
 
 // A contact of the last substep, for drawing and debugging.
 struct ContactPoint {
-    Vec3 position;  // the particle's centre
-    Vec3 normal;    // out of the collider, toward the particle
-    float depth;    // penetration corrected in that substep (m)
+    Vec3 position{};  // the particle's centre
+    Vec3 normal{};    // out of the collider, toward the particle
+    float depth{};    // penetration corrected in that substep (m)
 };
 
 // What contacts gave a moving collider over the last step (soft bodies, and for a dynamic one
@@ -63,16 +63,16 @@ struct ContactPoint {
 // about the collider's centre (N m s). A host engine applies a kinematic collider's to its
 // own copy of the body for two-way coupling.
 struct ColliderImpulse {
-    Vec3 linear, angular;
+    Vec3 linear{}, angular{};
 };
 
 // Where a ray first meets a soft body.
 struct RayHit {
-    BodyId body;
+    BodyId body{};
     std::uint32_t particle = 0;   // body-local: the hit sphere's, or the triangle's nearest corner
     std::int32_t triangle = -1;   // index into the body's cage.surface, -1: a particle's sphere
     float distance = 0;           // along the normalised direction (m)
-    Vec3 point, normal;           // normal faces the ray's origin
+    Vec3 point{}, normal{};           // normal faces the ray's origin
 };
 
 // Per-frame timings, for benchmarks and the viewer (wall clock, ms).

@@ -1,14 +1,24 @@
-// The README's API tour, built against the installed package: a 100 kg soft cube on the
-// ground hit by a 10 kg ball.
+// The README's API tour, as a game would build it: a 100 kg soft cube on the ground hit by a
+// 10 kg ball.
 #include <cmath>
 #include <cstdio>
 #include <vector>
 
 #include <pbdeform/cage.h>
+#include <pbdeform/version.h>
 #include <pbdeform/world.h>
+#ifdef WITH_TBB
+#include <pbdeform/executor.h>
+#endif
+
+static_assert(PBDEFORM_VERSION_MAJOR == 0 && PBDEFORM_VERSION_NUMBER >= 100, "the version macros");
 
 int main() {
     pbdeform::World world({.substeps = 10, .gravity = {0, -9.81f, 0}});
+#ifdef WITH_TBB
+    auto exec = pbdeform::make_tbb_executor(2);
+    world.set_executor(exec.get());
+#endif
     pbdeform::BodySettings cube{.name = "cube", .cage = pbdeform::cage::lattice({-0.35f, 0.05f, -0.35f}, {0.35f, 0.75f, 0.35f}, 0.1f, 26),
                                 .mass = 100, .radius = 0.05f, .link_compliance = 5e-5f};
     auto body = world.add_body(cube);
