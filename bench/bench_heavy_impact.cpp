@@ -7,11 +7,13 @@
 //   each way, and whether the ball was held (1) or went through (0).
 // - CubeHit: the cube-24 hit (bench_peers' scene: 1 g particles on a 0.1 m lattice, links at
 //   1e-5, a 10 kg ball of 0.3 m at 10 m/s from 0.5 s), 2 s, ms per frame each way.
+// - Pile: bench_collision's 50 cubes in a pen of fixed boxes, 2 s.
 #include <benchmark/benchmark.h>
 
 #include <chrono>
 #include <cmath>
 #include <memory>
+#include <string>
 
 #include "pbdeform/cage.h"
 #include "pbdeform/world.h"
@@ -112,8 +114,49 @@ void BM_CubeHit(benchmark::State& state) {
     state.counters["ratio"] = with / without;
 }
 
+// bench_collision's pile: 50 small cubes settling in a pen of four fixed boxes, whose
+// contacts with the cubes' surfaces are what the surface costs there.
+Run pile(int bodies, bool surface) {
+    Run r;
+    r.w = std::make_unique<World>(WorldSettings{.substeps = 10});
+    for (int i = 0; i < bodies; ++i) {
+        const int ix = i % 5, iz = (i / 5) % 5, layer = i / 25;
+        const Vec3 lo{-0.85f + 0.36f * float(ix), 0.1f + 0.5f * float(layer), -0.85f + 0.36f * float(iz)};
+        BodySettings b;
+        b.name = "b" + std::to_string(i);
+        b.cage = cage::lattice(lo, lo + Vec3{0.2f, 0.2f, 0.2f}, 0.1f, 26);
+        if (!surface) b.cage.surface.clear();
+        b.mass = 0.5f;
+        b.radius = 0.05f;
+        b.link_compliance = 1e-5f;
+        b.damping = 1.0f;
+        r.w->add_body(b);
+    }
+    r.w->add_collider({Plane{{0, 1, 0}, 0}});
+    for (float s : {-1.0f, 1.0f}) {
+        r.w->add_collider({Box{{s * 1.05f, 0.5f, 0}, {0.05f, 0.5f, 1.1f}, {}}});
+        r.w->add_collider({Box{{0, 0.5f, s * 1.05f}, {1.1f, 0.5f, 0.05f}, {}}});
+    }
+    return r;
+}
+
+void BM_Pile(benchmark::State& state) {
+    constexpr int kFrames = 120;
+    double with = 0, without = 0, frames = 0;
+    for (auto _ : state) {
+        Run a = pile(int(state.range(0)), true), b = pile(int(state.range(0)), false);
+        alternate(a, b, kFrames);
+        with += a.seconds, without += b.seconds, frames += kFrames;
+        state.SetIterationTime(a.seconds + b.seconds);
+    }
+    state.counters["ms_surface"] = 1e3 * with / frames;
+    state.counters["ms_spheres"] = 1e3 * without / frames;
+    state.counters["ratio"] = with / without;
+}
+
 }  // namespace
 
+BENCHMARK(BM_Pile)->Arg(50)->Unit(benchmark::kMillisecond)->UseManualTime()->Iterations(3);
 BENCHMARK(BM_StoppingSlab)->Arg(1)->Arg(4)->Unit(benchmark::kMillisecond)->UseManualTime()->Iterations(5);
 BENCHMARK(BM_CubeHit)->Arg(24)->Unit(benchmark::kMillisecond)->UseManualTime()->Iterations(3);
 BENCHMARK_MAIN();

@@ -70,7 +70,7 @@ struct Solver {
     const SoftContext& ctx;
     Rigid& b;
     SoftSurface& s;
-    bool friction;
+    bool friction, spread;
 
     P4 centre() const { return {b.px, b.py, b.pz, 0, 0}; }
 
@@ -124,7 +124,7 @@ struct Solver {
     void resolve(std::uint32_t f, const Bary& q, Vec3 n, float depth) {
         const std::uint32_t ia = s.a[f], ib = s.b[f], ic = s.c[f];
         P4* x = ctx.x;
-        const int rings = patch_rings(s.body_wave[s.body[f]], ctx.h);
+        const int rings = spread ? patch_rings(s.body_wave[s.body[f]], ctx.h) : 0;
         const std::uint32_t at = rings > 0 ? patch(f, rings) : UINT32_MAX;
         const P4 c0 = centre();
         float w_eff;
@@ -221,6 +221,18 @@ struct Solver {
                             : sh.type == ShapeType::capsule ? sh.radius + b.capsule_half
                                                             : length(sh.half_extents);
         if (length2(mid) > (reach + r + tri) * (reach + r + tri)) return;
+        if (sh.type == ShapeType::box) {
+            // Near the box at all, and for a fixed box near one of its edges: a fixed box's flat
+            // side cannot pass between particles (their own contacts hold it), its edges can.
+            const Vec3 local = rotate(conjugate(sh.rotation), mid);
+            const float near = r + tri;
+            int edges = 0;
+            for (int k = 0; k < 3; ++k) {
+                if (std::fabs(local[k]) > sh.half_extents[k] + near) return;
+                edges += std::fabs(local[k]) > sh.half_extents[k] - near;
+            }
+            if (!spread && edges < 2) return;
+        }
         Vec3 nf = cross(B - A, C - A);
         const float nl = length(nf);
         if (!(nl > 1e-12f)) return;
@@ -290,12 +302,16 @@ void build_surface(SoftSurface& s, std::span<const SurfaceBody> bodies, std::siz
         const SurfaceBody& sb = bodies[bi];
         s.body_wave.push_back(std::sqrt(std::max(sb.compliance, 0.0f) * sb.mean_mass));
         edges.clear();
+        float longest = 0;
         for (const Face& f : sb.faces)
             for (int k = 0; k < 3; ++k) {
                 const std::uint32_t p = f[std::size_t(k)], q = f[std::size_t((k + 1) % 3)];
                 edges.push_back(std::uint64_t(std::min(p, q)) << 32 | std::max(p, q));
-                s.reach = std::max(s.reach, length(sb.rest[p] - sb.rest[q]));
+                longest = std::max(longest, length(sb.rest[p] - sb.rest[q]));
             }
+        s.reach = std::max(s.reach, longest);
+        s.body_holes.push_back(0.5f * longest - sb.radius > 0.5f * sb.radius ? 1 : 0);
+        s.any_holes = s.any_holes || s.body_holes.back();
         std::sort(edges.begin(), edges.end());
         bool open = false;
         for (std::size_t i = 0; i < edges.size();) {
@@ -311,12 +327,20 @@ void build_surface(SoftSurface& s, std::span<const SurfaceBody> bodies, std::siz
         }
     }
     const std::size_t nf = s.a.size();
+    s.body_lo.assign(bodies.size(), Vec3{}), s.body_hi.assign(bodies.size(), Vec3{});
     s.vert_begin.assign(particles + 1, 0);
     for (std::size_t f = 0; f < nf; ++f)
         for (std::uint32_t p : {s.a[f], s.b[f], s.c[f]}) ++s.vert_begin[p + 1];
     for (std::size_t i = 0; i < particles; ++i) {
         if (s.vert_begin[i + 1] > 0) s.vertices.push_back(std::uint32_t(i));
         s.vert_begin[i + 1] += s.vert_begin[i];
+    }
+    // Bodies own contiguous particle ranges in order, so their surface particles are runs.
+    s.body_vert.assign(bodies.size() + 1, 0);
+    for (std::size_t bi = 0, k = 0; bi < bodies.size(); ++bi) {
+        const std::uint32_t end = bi + 1 < bodies.size() ? bodies[bi + 1].first : std::uint32_t(particles);
+        while (k < s.vertices.size() && s.vertices[k] < end) ++k;
+        s.body_vert[bi + 1] = std::uint32_t(k);
     }
     s.vert_face.assign(s.vert_begin.back(), 0);
     std::vector<std::uint32_t> fill(s.vert_begin.begin(), s.vert_begin.end() - 1);
@@ -329,7 +353,21 @@ void build_surface(SoftSurface& s, std::span<const SurfaceBody> bodies, std::siz
     if (nf > 0) s.patch_particle.reserve(kArena), s.patch_phi.reserve(kArena);
 }
 
-void solve_rigid_surface(const SoftContext& ctx, Rigid& b, SoftSurface& s, float min_radius) {
+void measure_bodies(const SoftContext& ctx, SoftSurface& s) {
+    for (std::size_t bi = 0; bi + 1 < s.body_vert.size(); ++bi) {
+        if (!s.body_holes[bi]) continue;
+        Vec3 lo{1e30f, 1e30f, 1e30f}, hi{-1e30f, -1e30f, -1e30f};
+        for (std::uint32_t k = s.body_vert[bi]; k < s.body_vert[bi + 1]; ++k) {
+            const std::uint32_t i = s.vertices[k];
+            const Vec3 p = xyz(ctx.x[i]);
+            const float r = ctx.mat.radius[i];
+            lo = vmin(lo, p - Vec3{r, r, r}), hi = vmax(hi, p + Vec3{r, r, r});
+        }
+        s.body_lo[bi] = lo, s.body_hi[bi] = hi;
+    }
+}
+
+void solve_rigid_surface(const SoftContext& ctx, Rigid& b, SoftSurface& s, float min_radius, bool bodies_measured) {
     if (!b.active || s.empty()) return;
     if (++s.stamp == 0) {
         std::fill(s.face_stamp.begin(), s.face_stamp.end(), 0u);
@@ -340,16 +378,24 @@ void solve_rigid_surface(const SoftContext& ctx, Rigid& b, SoftSurface& s, float
     const Vec3 lo = vmin(b.shape.bounds_min, b.shape.bounds_min - travel) - grow;
     const Vec3 hi = vmax(b.shape.bounds_max, b.shape.bounds_max - travel) + grow;
     s.faces.clear();
-    for (std::uint32_t i : s.vertices) {
-        const P4& p = ctx.x[i];
-        const float r = ctx.mat.radius[i];
-        if (p.x + r < lo.x || p.x - r > hi.x || p.y + r < lo.y || p.y - r > hi.y || p.z + r < lo.z || p.z - r > hi.z) continue;
-        for (std::uint32_t k = s.vert_begin[i]; k < s.vert_begin[i + 1]; ++k) {
-            const std::uint32_t f = s.vert_face[k];
-            if (s.face_stamp[f] == s.stamp) continue;
-            s.face_stamp[f] = s.stamp;
-            s.patch_at[f] = UINT32_MAX - 1;  // not built yet
-            s.faces.push_back(f);
+    for (std::size_t bi = 0; bi + 1 < s.body_vert.size(); ++bi) {
+        if (bodies_measured) {
+            if (!s.body_holes[bi]) continue;
+            const Vec3 blo = s.body_lo[bi], bhi = s.body_hi[bi];
+            if (bhi.x < lo.x || blo.x > hi.x || bhi.y < lo.y || blo.y > hi.y || bhi.z < lo.z || blo.z > hi.z) continue;
+        }
+        for (std::uint32_t v = s.body_vert[bi]; v < s.body_vert[bi + 1]; ++v) {
+            const std::uint32_t i = s.vertices[v];
+            const P4& p = ctx.x[i];
+            const float r = ctx.mat.radius[i];
+            if (p.x + r < lo.x || p.x - r > hi.x || p.y + r < lo.y || p.y - r > hi.y || p.z + r < lo.z || p.z - r > hi.z) continue;
+            for (std::uint32_t k = s.vert_begin[i]; k < s.vert_begin[i + 1]; ++k) {
+                const std::uint32_t f = s.vert_face[k];
+                if (s.face_stamp[f] == s.stamp) continue;
+                s.face_stamp[f] = s.stamp;
+                s.patch_at[f] = UINT32_MAX - 1;  // not built yet
+                s.faces.push_back(f);
+            }
         }
     }
     if (s.faces.empty()) return;
@@ -363,7 +409,7 @@ void solve_rigid_surface(const SoftContext& ctx, Rigid& b, SoftSurface& s, float
         b.px -= double(travel.x) - double(step.x), b.py -= double(travel.y) - double(step.y), b.pz -= double(travel.z) - double(step.z);
         refresh_shape(b);
     }
-    Solver solver{ctx, b, s, steps == 1};
+    Solver solver{ctx, b, s, steps == 1, b.motion != Motion::fixed};
     for (int k = 0; k < steps; ++k) {
         if (k > 0) {
             b.px += double(step.x), b.py += double(step.y), b.pz += double(step.z);

@@ -28,6 +28,14 @@ struct SoftSurface {
     float reach = 0;                      // the longest rest edge of any face (m)
     // Per body: sqrt(link compliance x mean particle mass) (s), what sets the patch's rings.
     std::vector<float> body_wave;
+    // Per body: its surface particles, vertices[body_vert[b], body_vert[b + 1]); the bounds of
+    // their spheres when measure_bodies last ran.
+    std::vector<std::uint32_t> body_vert;
+    std::vector<Vec3> body_lo, body_hi;
+    // Per body: its particles' spheres leave holes in its faces deeper than half a radius
+    // (half the longest edge less the radius), where a fixed collider's edge could sink in.
+    std::vector<std::uint8_t> body_holes;
+    bool any_holes = false;
 
     // Scratch of one solve, sized by build_surface (no allocation in a step).
     std::vector<std::uint32_t> face_stamp, particle_stamp;
@@ -45,7 +53,7 @@ struct SurfaceBody {
     std::uint32_t first;
     std::span<const Face> faces;
     std::span<const Vec3> rest;  // the cage's positions
-    float compliance, mean_mass;
+    float compliance, mean_mass, radius;
 };
 // Rebuilds the surface from every body (call after bodies are added or removed).
 void build_surface(SoftSurface& s, std::span<const SurfaceBody> bodies, std::size_t particles);
@@ -61,8 +69,14 @@ struct SoftContext {
 };
 
 // The faces within reach of b's swept bounds, then b marched along its substep's travel
-// against them; the particles' sphere contacts follow (solve_particles_rigid).
-void solve_rigid_surface(const SoftContext& ctx, Rigid& b, SoftSurface& s, float min_radius);
+// against them; the particles' sphere contacts follow (solve_particles_rigid). A fixed b
+// (motion fixed, a fixed collider) takes no patch: it is no heavy body a patch must carry.
+// bodies_measured: skip the bodies whose bounds (measure_bodies, at these positions) are out
+// of reach, instead of testing every surface particle, and those without holes (a fixed
+// collider's use: the particles' own contacts leave it nothing to sink into).
+void solve_rigid_surface(const SoftContext& ctx, Rigid& b, SoftSurface& s, float min_radius, bool bodies_measured = false);
+// Each body's surface bounds, for several solves at the same positions.
+void measure_bodies(const SoftContext& ctx, SoftSurface& s);
 
 // The rings of the patch a contact on a body spreads over at substep h (0: the triangle alone).
 int patch_rings(float wave, float h);

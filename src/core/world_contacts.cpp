@@ -8,7 +8,7 @@ void World::State::rebuild_surface() {
     list.reserve(bodies.size());
     for (const BodyRec& b : bodies)
         list.push_back({b.first, b.settings.cage.surface, b.settings.cage.positions, b.settings.link_compliance,
-                        b.count > 0 ? b.mass / float(b.count) : 0.0f});
+                        b.count > 0 ? b.mass / float(b.count) : 0.0f, b.settings.radius});
     collision::build_surface(surface, list, x.size());
 }
 
@@ -19,10 +19,13 @@ void World::State::solve_rigid_surface(std::size_t r) {
     collision::solve_rigid_surface(ctx, rigids[r], surface, min_radius);
 }
 
+// Only bodies with holes between their particles' spheres: elsewhere the particles' own
+// contacts leave a fixed collider nothing to sink into.
 void World::State::solve_fixed_surface() {
-    if (surface.empty()) return;
+    if (!surface.any_holes) return;
     const collision::ParticleMaterial mat{radius.data(), body_of.data(), body_friction.data(), body_restitution.data()};
     const collision::SoftContext ctx{x.data(), x_prev.data(), mass.data(), mat, adj_begin.data(), adj.data(), step_h};
+    bool measured = false;
     for (const collision::ColliderRt& c : fixed) {
         if (c.type != collision::ShapeType::sphere && c.type != collision::ShapeType::box && c.type != collision::ShapeType::capsule)
             continue;  // planes and meshes: the particles' own contacts leave no gap to slip through
@@ -34,7 +37,10 @@ void World::State::solve_fixed_surface() {
         still.px = still.ppx = at.x, still.py = still.ppy = at.y, still.pz = still.ppz = at.z;
         still.q = still.q_prev = c.type == collision::ShapeType::box ? c.rotation : Quat{};
         still.capsule_half = 0.5f * length(c.ab);
-        collision::solve_rigid_surface(ctx, still, surface, min_radius);
+        // The bodies' bounds once for all the colliders: the positions move only where a
+        // collider touches, and then by less than the reach the candidates are taken with.
+        if (!measured) collision::measure_bodies(ctx, surface), measured = true;
+        collision::solve_rigid_surface(ctx, still, surface, min_radius, true);
     }
 }
 
