@@ -101,6 +101,31 @@ std::vector<float> read_floats(const nlohmann::json& j, const std::string& bin, 
     return out;
 }
 
+// Morph target t's position differences as a viewer plays them at its key: the sparse,
+// normalised 16-bit values of `pbdeform run --gltf` times the animation's weight for t.
+std::vector<float> target_delta(const nlohmann::json& j, const std::string& bin, std::size_t t) {
+    const auto& acc = j["accessors"][j["meshes"][0]["primitives"][0]["targets"][t]["POSITION"].get<std::size_t>()];
+    const auto& weights = j["accessors"][j["animations"][0]["samplers"][0]["output"].get<std::size_t>()];
+    const auto& wv = j["bufferViews"][weights["sparse"]["values"]["bufferView"].get<std::size_t>()];
+    float weight = 0;
+    std::memcpy(&weight, bin.data() + wv["byteOffset"].get<std::size_t>() + 4 * t, 4);
+    std::vector<float> out(3 * acc["count"].get<std::size_t>(), 0.0f);
+    const auto& sp = acc["sparse"];
+    const auto& iv = j["bufferViews"][sp["indices"]["bufferView"].get<std::size_t>()];
+    const auto& vv = j["bufferViews"][sp["values"]["bufferView"].get<std::size_t>()];
+    const bool wide = sp["indices"]["componentType"] == 5125;
+    for (std::size_t k = 0; k < sp["count"].get<std::size_t>(); ++k) {
+        std::uint32_t index = 0;
+        std::memcpy(&index, bin.data() + iv["byteOffset"].get<std::size_t>() + (wide ? 4 : 2) * k, wide ? 4 : 2);
+        for (std::size_t c = 0; c < 3; ++c) {
+            std::int16_t q = 0;
+            std::memcpy(&q, bin.data() + vv["byteOffset"].get<std::size_t>() + 6 * k + 2 * c, 2);
+            out[3 * index + c] = weight * float(q) / 32767.0f;
+        }
+    }
+    return out;
+}
+
 }  // namespace
 
 TEST(SkinScene, MeshCageAndSkinLoad) {
@@ -295,12 +320,12 @@ TEST_F(SkinCli, ObjFramesAndGltfOfTheSkinnedMesh) {
     const auto& prim = j["meshes"][0]["primitives"][0];
     ASSERT_EQ(prim["targets"].size(), 4u);
     const std::vector<float> base = read_floats(j, bin, prim["attributes"]["POSITION"].get<int>());
-    const std::vector<float> delta = read_floats(j, bin, prim["targets"][3]["POSITION"].get<int>());
+    const std::vector<float> delta = target_delta(j, bin, 3);
     ASSERT_EQ(base.size(), 3 * last.size());
     float worst = 0;
     for (std::size_t i = 0; i < last.size(); ++i)
         for (int c = 0; c < 3; ++c) worst = std::max(worst, std::fabs(base[3 * i + std::size_t(c)] + delta[3 * i + std::size_t(c)] - last[i][c]));
-    EXPECT_LT(worst, 1e-5f);
+    EXPECT_LT(worst, 1e-4f);  // 16-bit differences: the frame's largest / 32767
     EXPECT_NEAR(read_floats(j, bin, j["animations"][0]["samplers"][0]["input"].get<int>())[1], 10 * 0.0166667f, 1e-5f);
 }
 
