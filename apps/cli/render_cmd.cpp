@@ -209,6 +209,7 @@ int cmd_render(int argc, char** argv) {
     const float dt = view->scene().solver.dt;
     const double seconds = duration.value_or(view->scene().duration);
     ProgressLine progress(quiet);
+    if (!quiet) std::cerr << "pbdeform: render: surveying the run (stepped once without drawing, to frame it)\n";
     const render::RunSurvey survey = render::survey_run(view->scene(), seconds);
     const long frames = survey.frames;
     const std::vector<render::StripPick> picks = render::pick_strip_frames(survey, dt);
