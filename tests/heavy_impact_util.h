@@ -20,6 +20,7 @@ struct SlabHit {
     float width = 1.0f;        // m
     float ball_radius = 0.05f;
     float compliance = 1e-6f;
+    bool surface = true;       // false: the particles as spheres only
 };
 
 struct SlabResult {
@@ -38,6 +39,7 @@ inline SlabResult run_slab_hit(const SlabHit& c, int frames = 24) {
     BodySettings b;
     b.name = "slab";
     b.cage = cage::lattice({-half, -half, 0}, {half, half, thick}, c.spacing, 26);
+    if (!c.surface) b.cage.surface.clear();
     const float ball_mass = 1.0f;
     b.mass = ball_mass / c.mass_ratio * float(b.cage.positions.size());
     b.radius = c.spacing / 2;
