@@ -478,8 +478,16 @@ TEST(RenderCommand, TheShowcaseDentIsVisible) {
     fs::path dir = temp_dir("dent");
     // The crate's +z face (x in [-0.7, -0.2], y in [0, 0.5] at z = 0.25), seen head-on.
     ASSERT_EQ(run(std::string(PBDEFORM_CLI) + " render " PBDEFORM_SOURCE_DIR "/examples/showcase.json --out " + dir.string() +
-                  " --width 160 --height 160 --every 1000 --duration 2.5 --quiet --camera -0.45,0.26,1.6,-0.45,0.26,0 --fov 30"),
+                  " --width 160 --height 160 --every 1000 --duration 2.5 --quiet --camera -0.45,0.26,1.6,-0.45,0.26,0 --fov 30"
+                  " --strip " + (dir / "strip.png").string() + (have("ffmpeg") ? " --mp4" : "")),
               0);
+    // What the demo writes: the strip of four panels and the video.
+    std::uint32_t w = 0, h = 0;
+    ASSERT_TRUE(png_size(dir / "strip.png", w, h));
+    EXPECT_EQ(w, 4 * 160u + 3 * 6u);
+    if (have("ffmpeg")) {
+        EXPECT_GT(fs::file_size(dir / "render.mp4"), 1000u);
+    }
     const image::Image first = image::read_png(dir / "frames" / "00000.png"), last = image::read_png(dir / "frames" / "00150.png");
     ASSERT_EQ(first.width, 160);
     ASSERT_EQ(last.width, 160);
