@@ -39,6 +39,8 @@ public:
     // on their relative tangential motion this substep.
     void solve(P4* x, const P4* x_prev, const float* radius, const ParticleMaterial& mat) const;
     std::size_t candidates() const { return a_.size(); }
+    // No candidates this step (no two bodies' bounds within reach).
+    void clear() { a_.clear(), b_.clear(); }
     // Sizes the scratch for `particles` (when bodies are added), so find() allocates nothing
     // unless a step has more than 4 candidate pairs per particle (bodies crushed together:
     // the list then grows, amortised).

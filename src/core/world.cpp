@@ -49,6 +49,34 @@ void reserve_rigid_scratch(World::State& s) {
 
 }  // namespace
 
+bool World::State::bodies_within_reach(float margin) {
+    body_bounds.resize(2 * bodies.size());  // sized by add_bodies: a no-op here
+    std::size_t colliding = 0;
+    for (std::size_t b = 0; b < bodies.size(); ++b) {
+        const BodyRec& r = bodies[b];
+        if (r.count == 0 || !body_collide[b]) continue;
+        if (body_self_collide[b]) return true;
+        Vec3 lo = xyz(x[r.first]), hi = lo;
+        float reach = 0;
+        for (std::uint32_t i = r.first; i < r.first + r.count; ++i) {
+            const Vec3 p = xyz(x[i]);
+            lo = vmin(lo, p), hi = vmax(hi, p), reach = std::max(reach, radius[i]);
+        }
+        // Half the margin each side: two bodies are within reach when a pair could be.
+        const float grow = reach + 0.5f * margin + 1e-4f;
+        if (!is_finite(lo) || !is_finite(hi)) return true;  // let find() meet what is wrong
+        body_bounds[2 * colliding] = lo - Vec3{grow, grow, grow};
+        body_bounds[2 * colliding + 1] = hi + Vec3{grow, grow, grow};
+        for (std::size_t o = 0; o < colliding; ++o) {
+            const Vec3 &alo = body_bounds[2 * o], &ahi = body_bounds[2 * o + 1], &blo = body_bounds[2 * colliding],
+                       &bhi = body_bounds[2 * colliding + 1];
+            if (alo.x <= bhi.x && blo.x <= ahi.x && alo.y <= bhi.y && blo.y <= ahi.y && alo.z <= bhi.z && blo.z <= ahi.z) return true;
+        }
+        ++colliding;
+    }
+    return false;
+}
+
 void World::State::rebuild_adjacency() {
     const std::size_t n = x.size();
     std::vector<std::uint32_t> degree(n + 1, 0);
@@ -860,6 +888,7 @@ std::vector<BodyId> World::add_bodies(std::span<const BodySettings> bodies) {
     s.rebuild_adjacency();
     s.rebuild_surface();
     s.contacts.list.reserve(s.x.size());
+    s.body_bounds.resize(2 * s.bodies.size());
     if (s.any_pairs) s.pairs.reserve(s.x.size());
     reserve_rigid_scratch(s);
     return ids;
@@ -972,7 +1001,8 @@ void World::step(float dt) {
         margin = std::min(margin, 8 * std::max(s.min_radius, 1e-3f));
         collision::PairFilter f{s.body_of.data(), s.body_self_collide.data(), s.body_collide.data(),
                                 s.adj_begin.data(), s.adj.data(), s.rest_position.data()};
-        s.pairs.find(s.x.data(), s.radius.data(), s.x.size(), f, margin);
+        if (s.bodies_within_reach(margin)) s.pairs.find(s.x.data(), s.radius.data(), s.x.size(), f, margin);
+        else s.pairs.clear();  // what find would conclude, at the cost of the bodies' bounds
     }
     // The whole step as one list of stages (core/schedule.h): one fork per step.
     s.step_h = h;

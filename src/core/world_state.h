@@ -166,6 +166,10 @@ struct World::State {
     std::vector<std::uint32_t> adj_begin{0}, adj;  // CSR of every particle's linked neighbours
     std::vector<Vec3> rest_position;
     void rebuild_adjacency();
+    // Whether two colliding bodies' bounds come within reach of each other (or some body
+    // collides with itself): far-apart bodies skip the pair search.
+    bool bodies_within_reach(float margin);
+    std::vector<Vec3> body_bounds;  // scratch of bodies_within_reach
     // add_bodies' commit of one checked body (the layouts are rebuilt after the batch).
     BodyId commit_body(const BodySettings& body, std::vector<std::uint16_t> colours);
 

@@ -1,0 +1,68 @@
+// What a game's frame pays for the World's runtime API: bodies far apart (culled from the
+// particle-pair search), adding a prop into a populated world, ray casts.
+#include <benchmark/benchmark.h>
+
+#include <vector>
+
+#include "pbdeform/cage.h"
+#include "pbdeform/world.h"
+
+using namespace pbdeform;
+
+namespace {
+
+// A 1000-particle lattice prop (10^3, 5 cm cells) with its lowest corner at `at`.
+BodySettings prop(Vec3 at, bool collide) {
+    BodySettings b;
+    b.name = "prop";
+    b.cage = cage::lattice(at, at + Vec3{0.45f, 0.45f, 0.45f}, 0.05f, 26);
+    b.mass = 5;
+    b.radius = 0.025f;
+    b.link_compliance = 1e-5f;
+    b.collide_with_bodies = collide;
+    return b;
+}
+
+// Five props 3 m apart on the ground, with particle-pair contacts on (arg 1) or off (0).
+void BM_FarApartBodies(benchmark::State& state) {
+    World w;
+    for (int k = 0; k < 5; ++k) w.add_body(prop({3.0f * float(k), 0.05f, 0}, state.range(0) != 0));
+    w.add_collider({Plane{{0, 1, 0}, 0}});
+    for (int i = 0; i < 30; ++i) w.step(1.0f / 60);
+    for (auto _ : state) w.step(1.0f / 60);
+}
+BENCHMARK(BM_FarApartBodies)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
+
+// Adding one 2,000-particle body (a 20 x 10 x 10 lattice) into a world of `range(0)` bodies
+// of 1,000 particles each, against building that body's world alone (range 0).
+void BM_AddBody(benchmark::State& state) {
+    const int others = int(state.range(0));
+    BodySettings added;
+    added.cage = cage::lattice({0, 2, 0}, {0.95f, 2.45f, 0.45f}, 0.05f, 26);
+    added.mass = 10;
+    added.radius = 0.025f;
+    for (auto _ : state) {
+        state.PauseTiming();
+        World w;
+        std::vector<BodySettings> bodies;
+        for (int k = 0; k < others; ++k) bodies.push_back(prop({1.0f * float(k % 5), 0.05f, 1.0f * float(k / 5)}, true));
+        if (!bodies.empty()) w.add_bodies(bodies);
+        state.ResumeTiming();
+        benchmark::DoNotOptimize(w.add_body(added));
+    }
+}
+BENCHMARK(BM_AddBody)->Arg(0)->Arg(20)->Unit(benchmark::kMillisecond);
+
+// A ray down onto a 1000-particle prop among 20 (surface triangles where the cage has them).
+void BM_RayCast(benchmark::State& state) {
+    World w;
+    std::vector<BodySettings> bodies;
+    for (int k = 0; k < 20; ++k) bodies.push_back(prop({1.0f * float(k % 5), 0.05f, 1.0f * float(k / 5)}, true));
+    w.add_bodies(bodies);
+    for (auto _ : state) benchmark::DoNotOptimize(w.ray_cast({0.2f, 5, 0.2f}, {0, -1, 0}, 100));
+}
+BENCHMARK(BM_RayCast)->Unit(benchmark::kMicrosecond);
+
+}  // namespace
+
+BENCHMARK_MAIN();
