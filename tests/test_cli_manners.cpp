@@ -11,6 +11,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -105,6 +106,21 @@ TEST_F(CliManners, ProgressInALogIsPlainLines) {
     for (std::string line; std::getline(lines, line);) progress += line.find("% ") != std::string::npos;
     EXPECT_GE(progress, 2);
     EXPECT_LE(progress, 11);
+}
+
+TEST_F(CliManners, ProgressOnATerminalIsABarRedrawnInPlace) {
+    if (std::system("command -v script >/dev/null 2>&1") != 0) GTEST_SKIP() << "script (util-linux) is not installed";
+    // script gives the command a pseudo-terminal; its output comes back through the pipe.
+    FILE* p = popen(("script -qec '" + std::string(PBDEFORM_CLI) + " run " + (kExamples / "impact.json").string() +
+                     " --duration 0.5 --out " + at("o") + "' /dev/null")
+                        .c_str(),
+                    "r");
+    ASSERT_TRUE(p);
+    std::string out;
+    char buf[4096];
+    for (std::size_t n; (n = fread(buf, 1, sizeof buf, p)) > 0;) out.append(buf, n);
+    ASSERT_EQ(pclose(p), 0) << out;
+    EXPECT_NE(out.find("\rpbdeform: ["), std::string::npos) << out;
 }
 
 TEST_F(CliManners, ARerunRemovesThePreviousFrames) {
