@@ -58,6 +58,8 @@ namespace Pbdeform
         [DllImport(Lib)] public static extern int pbd_body_skin_vertices(WorldHandle w, ulong b, [Out] float[] xyz, uint count);
         [DllImport(Lib)] public static extern int pbd_body_skin_normals(WorldHandle w, ulong b, [Out] float[] xyz, uint count);
         [DllImport(Lib)] public static extern int pbd_body_skin_indices(WorldHandle w, ulong b, [Out] uint[] indices, uint count);
+        [DllImport(Lib)] public static extern int pbd_body_remove(WorldHandle w, ulong b);
+        [DllImport(Lib)] public static extern int pbd_collider_remove(WorldHandle w, ulong c);
         [DllImport(Lib)] public static extern ulong pbd_collider_find(WorldHandle w, uint sceneIndex);
         [DllImport(Lib)] public static extern int pbd_collider_set_kinematic_target(WorldHandle w, ulong c, float[] position, float[] rotation, float dt);
         [DllImport(Lib)] public static extern int pbd_collider_position(WorldHandle w, ulong c, [Out] float[] position);
@@ -173,6 +175,10 @@ namespace Pbdeform
             Check(Native.pbd_body_skin_indices(handle, b.Id, a, (uint)a.Length));
             return a;
         }
+
+        /// <summary>Takes a body or collider out; its handle is stale from then on.</summary>
+        public void RemoveBody(Body b) { Check(Native.pbd_body_remove(handle, b.Id)); }
+        public void RemoveCollider(Collider c) { Check(Native.pbd_collider_remove(handle, c.Id)); }
 
         public Collider FindCollider(uint sceneIndex) { ulong c = Native.pbd_collider_find(handle, sceneIndex); return new Collider { Id = CheckedValue(c, c == 0) }; }
         /// <summary>Drives a kinematic collider to a pose (rotation w, x, y, z) dt seconds ahead.</summary>

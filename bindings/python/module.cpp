@@ -187,6 +187,10 @@ public:
         return out;
     }
 
+    void remove_body(const py::object& which) { check(pbd_body_remove(w_, body(which))); }
+    void remove_collider(std::uint32_t i) {
+        check(pbd_collider_remove(w_, collider(i)));
+    }
     std::uint32_t body_count() const { return pbd_world_body_count(w_); }
     std::uint32_t collider_count() const { return pbd_world_collider_count(w_); }
     float frame_dt() const { return pbd_world_frame_dt(w_); }
@@ -234,6 +238,8 @@ PYBIND11_MODULE(pbdeform, m) {
              py::arg("rotation") = std::vector<float>{1, 0, 0, 0}, py::arg("dt") = py::none())
         .def("ray_cast", &PyWorld::ray_cast, py::arg("origin"), py::arg("direction"), py::arg("max_distance") = 1e30f,
              "The nearest hit as a dict (body, particle, triangle, distance, point, normal), or None.")
+        .def("remove_body", &PyWorld::remove_body, py::arg("body"), "Take a body out (by name or index).")
+        .def("remove_collider", &PyWorld::remove_collider, py::arg("index"), "Take the collider at this index out.")
         .def("save_snapshot", &PyWorld::save_snapshot)
         .def("restore_snapshot", &PyWorld::restore_snapshot, py::arg("snapshot"))
         .def("events", &PyWorld::events, "Link events of the last step: (time, body index, link, kind).")

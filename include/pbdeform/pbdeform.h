@@ -139,6 +139,10 @@ typedef struct pbd_particles_desc {
 PBD_API pbd_particles_desc pbd_particles_desc_default(void);
 PBD_API pbd_body pbd_body_add_particles(pbd_world* w, const pbd_particles_desc* desc);
 
+/* Take a body or collider out; its handle (and every copy) is stale from then on. The others
+ * step on exactly as in a world that never had it. */
+PBD_API int pbd_body_remove(pbd_world* w, pbd_body b);
+
 /* ---- Skins (render meshes bound to a body) ---------------------------------------------- */
 
 /* 0 when the body has no skin (pbd_last_error says so, or why the handle is bad). */
@@ -173,8 +177,10 @@ typedef struct pbd_collider_desc {
 } pbd_collider_desc;
 PBD_API pbd_collider_desc pbd_collider_desc_default(void);
 PBD_API pbd_collider pbd_collider_add(pbd_world* w, const pbd_collider_desc* desc);
+PBD_API int pbd_collider_remove(pbd_world* w, pbd_collider c);
 
-/* The scene's collider number scene_index (its place in "colliders"); 0 when none. */
+/* The collider made scene_index-th (its place in the scene's "colliders", then those added),
+ * removed ones included (their handles are stale); 0 when none. */
 PBD_API pbd_collider pbd_collider_find(const pbd_world* w, uint32_t scene_index);
 /* Kinematic colliders: over the next step, move to this pose dt seconds ahead. */
 PBD_API int pbd_collider_set_kinematic_target(pbd_world* w, pbd_collider c, const float position[3],

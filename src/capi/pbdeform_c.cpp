@@ -249,7 +249,7 @@ uint32_t pbd_world_body_count(const pbd_world* w) {
     return guarded("pbd_world_body_count", 0u, [&] { return uint32_t(checked(w, "pbd_world_body_count").world.body_count()); });
 }
 uint32_t pbd_world_collider_count(const pbd_world* w) {
-    return guarded("pbd_world_collider_count", 0u, [&] { return uint32_t(checked(w, "pbd_world_collider_count").colliders.size()); });
+    return guarded("pbd_world_collider_count", 0u, [&] { return uint32_t(checked(w, "pbd_world_collider_count").world.collider_count()); });
 }
 pbd_body pbd_world_body_at(const pbd_world* w, uint32_t i) {
     return guarded("pbd_world_body_at", pbd_body(0), [&] {
@@ -429,6 +429,15 @@ pbd_body pbd_body_add_particles(pbd_world* w, const pbd_particles_desc* desc) {
     });
 }
 
+int pbd_body_remove(pbd_world* w, pbd_body b) {
+    return status_of("pbd_body_remove", [&] {
+        pbd_world& c = checked(w, "pbd_body_remove");
+        const BodyId id = body_id(b);
+        c.world.remove_body(id);
+        if (id.index < c.skins.size()) c.skins[id.index].reset();
+    });
+}
+
 uint32_t pbd_body_skin_vertex_count(const pbd_world* w, pbd_body b) {
     return guarded("pbd_body_skin_vertex_count", 0u, [&] {
         return uint32_t(skin_of(checked(w, "pbd_body_skin_vertex_count"), b, "pbd_body_skin_vertex_count").vertex_count());
@@ -544,6 +553,10 @@ pbd_collider pbd_collider_add(pbd_world* w, const pbd_collider_desc* desc) {
         c.colliders.push_back(id);
         return handle_of(id);
     });
+}
+
+int pbd_collider_remove(pbd_world* w, pbd_collider c) {
+    return status_of("pbd_collider_remove", [&] { checked(w, "pbd_collider_remove").world.remove_collider(collider_id(c)); });
 }
 
 pbd_collider pbd_collider_find(const pbd_world* w, uint32_t scene_index) {

@@ -94,6 +94,10 @@ static class TestCsharp
             RayHit? hit = w.RayCast(new float[] { c[0], c[1] + 10, c[2] }, new float[] { 0, -1, 0 });
             Check(hit.HasValue && hit.Value.Body.Id == cube.Id, "a ray from above hits the cube");
             Check(!w.RayCast(new float[] { c[0] + 100, c[1], c[2] }, new float[] { 0, 1, 0 }).HasValue, "a ray elsewhere misses");
+            w.RemoveBody(cube);
+            Check(w.BodyCount == 0, "a removed body is gone");
+            Throws<ArgumentException>(() => w.Positions(cube), "a removed body's handle", "stale");
+            w.Step();
         }
         if (failures > 0) { Console.Error.WriteLine(failures + " checks failed"); return 1; }
         Console.WriteLine("C# binding " + World.Version + ": bit-identical to the C++ run; misuse throws");

@@ -104,6 +104,8 @@ static void misuse(pbd_world* w, pbd_body good_body, pbd_body bad_body, pbd_coll
     REFUSED(pbd_collider_rotation(w, bad_collider, q), PBD_ERROR_INVALID_ARGUMENT);
     REFUSED(pbd_collider_velocity(w, bad_collider, buf, buf + 3), PBD_ERROR_INVALID_ARGUMENT);
     REFUSED(pbd_collider_impulse(w, bad_collider, buf, buf + 3), PBD_ERROR_INVALID_ARGUMENT);
+    REFUSED(pbd_body_remove(w, bad_body), PBD_ERROR_INVALID_ARGUMENT);
+    REFUSED(pbd_collider_remove(w, bad_collider), PBD_ERROR_INVALID_ARGUMENT);
 }
 
 int main(int argc, char** argv) {
@@ -269,6 +271,15 @@ int main(int argc, char** argv) {
             CHECK(hit.body == box && hit.normal[1] > 0.5f && hit.point[1] > 0.25f && hit.point[1] < 0.4f);
             CHECK(pbd_world_ray_cast(k, beside, down, 10, &hit) == 0);
         }
+        /* Removal: the handles go stale, the world steps on without them. */
+        CHECK(pbd_collider_remove(k, pusher) == PBD_OK);
+        REFUSED(pbd_collider_position(k, pusher, pos), PBD_ERROR_INVALID_ARGUMENT);
+        CHECK(pbd_world_collider_count(k) == 0);
+        CHECK(pbd_body_remove(k, box) == PBD_OK);
+        ZERO(pbd_body_particle_count(k, box));
+        REFUSED(pbd_body_remove(k, box), PBD_ERROR_INVALID_ARGUMENT);
+        CHECK(pbd_world_body_count(k) == 0);
+        CHECK(pbd_world_step(k, 1.0f / 60) == PBD_OK);
         pbd_world_destroy(k);
         REFUSED(pbd_world_step(k, 0.01f), PBD_ERROR_INVALID_ARGUMENT); /* destroyed: refused, not touched */
     }

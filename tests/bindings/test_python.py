@@ -118,6 +118,16 @@ class Api(unittest.TestCase):
         self.assertIsNone(self.world.ray_cast((c[0] + 100, c[1] + 10, c[2]), (0, -1, 0)))
 
 
+    def test_removal(self):
+        self.world.remove_body("cube")
+        self.assertEqual(self.world.body_count, 0)
+        with self.assertRaises(ValueError):
+            self.world.positions("cube")
+        self.world.remove_collider(0)
+        self.assertEqual(self.world.collider_count, 1)
+        self.world.step()
+
+
 class Sweep(unittest.TestCase):
     """The dented door struck at several speeds: the dent deepens with speed."""
 
