@@ -44,7 +44,6 @@ QuantisedGlbWriter::QuantisedGlbWriter(const std::filesystem::path& label, const
         put(uv.data(), uv.size() * sizeof(float));
     }
     put(rest_.indices.data(), rest_.indices.size() * sizeof(std::uint32_t));
-    rest_bytes_ = bytes_;
     frame_ = rest_;
 }
 

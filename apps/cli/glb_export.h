@@ -29,8 +29,6 @@ public:
     // The skinned positions of one frame, one per rest vertex.
     void add_frame(std::span<const Vec3> positions);
     std::size_t frames() const { return targets_.size(); }
-    // Bytes of the binary chunk the frames took so far.
-    std::size_t frame_bytes() const { return bytes_ - rest_bytes_; }
     // Writes the whole .glb to path (any name: the caller renames it into place).
     void finish(const std::filesystem::path& path);
 
@@ -47,7 +45,7 @@ private:
     std::FILE* file_ = nullptr;
     Mesh rest_;
     float fps_;
-    std::size_t bytes_ = 0, rest_bytes_ = 0;
+    std::size_t bytes_ = 0;
     bool wide_indices_ = false;  // 32-bit sparse indices (more than 65535 vertices)
     std::vector<Target> targets_;
     Mesh frame_;

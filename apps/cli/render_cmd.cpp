@@ -76,20 +76,6 @@ void remove_old_frames(const fs::path& dir) {
     }
 }
 
-// "x,y,z,x,y,z": the eye, then the target.
-bool parse_camera(const std::string& text, Vec3& eye, Vec3& target) {
-    float v[6];
-    std::size_t start = 0;
-    for (int i = 0; i < 6; ++i) {
-        const std::size_t end = i < 5 ? text.find(',', start) : text.size();
-        if (end == std::string::npos || !parse_number(text.substr(start, end - start), v[i]) || !std::isfinite(v[i])) return false;
-        start = end + 1;
-    }
-    eye = {v[0], v[1], v[2]};
-    target = {v[3], v[4], v[5]};
-    return length(eye - target) > 1e-6f;
-}
-
 }  // namespace
 
 int cmd_render(int argc, char** argv) {
@@ -155,7 +141,7 @@ int cmd_render(int argc, char** argv) {
     render::CameraRequest request;
     if (!camera_text.empty()) {
         Vec3 eye, target;
-        if (!parse_camera(camera_text, eye, target)) return bad(needs.at("--camera"));
+        if (!render::parse_eye_target(camera_text, eye, target)) return bad(needs.at("--camera"));
         request.eye = eye, request.target = target;
     }
     if (!fov_text.empty() && !(parse_number(fov_text, request.fov_deg) && request.fov_deg >= 1 && request.fov_deg <= 170))

@@ -1,6 +1,7 @@
 #include "camera.h"
 
 #include <algorithm>
+#include <charconv>
 #include <cmath>
 #include <variant>
 
@@ -97,6 +98,25 @@ bool Camera::sees(Vec3 p, float aspect) const {
     if (z <= 0) return false;
     const float t = std::tan(0.5f * fov_y);
     return std::fabs(dot(d, up())) <= z * t * 1.0001f && std::fabs(dot(d, right())) <= z * t * aspect * 1.0001f;
+}
+
+bool parse_eye_target(const std::string& text, Vec3& eye, Vec3& at) {
+    float v[6];
+    const char* p = text.data();
+    const char* end = text.data() + text.size();
+    for (int i = 0; i < 6; ++i) {
+        const auto r = std::from_chars(p, end, v[i]);
+        if (r.ec != std::errc() || !std::isfinite(v[i])) return false;
+        p = r.ptr;
+        if (i < 5) {
+            if (p == end || *p != ',') return false;
+            ++p;
+        }
+    }
+    if (p != end) return false;
+    eye = {v[0], v[1], v[2]};
+    at = {v[3], v[4], v[5]};
+    return length(eye - at) > 1e-6f;
 }
 
 Aabb scene_bounds(const World& world) {

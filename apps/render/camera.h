@@ -2,6 +2,7 @@
 #pragma once
 
 #include <span>
+#include <string>
 
 #include "pbdeform/math.h"
 #include "pbdeform/world.h"
@@ -45,6 +46,10 @@ struct Camera {
     // True when p projects inside the view (with the given aspect), in front of the eye.
     bool sees(Vec3 p, float aspect) const;
 };
+
+// "EX,EY,EZ,TX,TY,TZ" (the eye, then the target, in metres) as two points; false when it
+// is not six finite numbers or the two points coincide.
+bool parse_eye_target(const std::string& text, Vec3& eye, Vec3& target);
 
 // Bodies and the non-plane colliders of a world, the box a camera should frame.
 Aabb scene_bounds(const World& world);

@@ -36,12 +36,16 @@ namespace {
 
 const char* kUsage =
     "usage: pbdeform-viewer SCENE.json [--frames N --screenshot FILE.png] [--width W --height H] [--dots] [--keys KEYS]\n"
+    "                      [--camera EX,EY,EZ,TX,TY,TZ] [--fov DEG] [--follow BODY]\n"
     "  Opens the scene in a window and plays it.\n"
     "  --frames N            run N frames, then exit (with --screenshot: save the last one first)\n"
     "  --screenshot FILE.png the window's picture after --frames N\n"
     "  --width W, --height H the window's size (default 1280 x 720, at least 64)\n"
     "  --dots                bodies without a render mesh as particles and links, not their cage's surface\n"
     "  --keys KEYS           press these keys, one a frame from the first ('.': none), as if typed\n"
+    "  --camera EX,EY,EZ,TX,TY,TZ  the eye and the target, m (default: the scene framed)\n"
+    "  --fov DEG             the vertical field of view, 1 to 170 (default 45)\n"
+    "  --follow BODY         the camera's target follows this body\n"
     "  -h, --help            this text\n"
     "keys:  P pause / play   N one step (pauses)   R reset   Q or Esc quit   F frame the scene\n"
     "       D surface / dots and links   C strain colours on render meshes too   space shoot a ball\n"
@@ -53,6 +57,9 @@ struct Args {
     int width = 1280, height = 720;
     bool dots = false;
     std::string keys;  // scripted key presses, one a frame
+    std::optional<Vec3> eye, target;
+    float fov_deg = 45;
+    std::string follow;
 };
 
 template <class T>
@@ -79,6 +86,17 @@ std::optional<Args> parse_args(int argc, char** argv) {
             a.dots = true;
         } else if (k == "--keys" && more) {
             a.keys = argv[++i];
+        } else if (k == "--camera" && more) {
+            Vec3 eye, target;
+            if (!render::parse_eye_target(argv[++i], eye, target)) {
+                std::cerr << "pbdeform-viewer: --camera needs EX,EY,EZ,TX,TY,TZ (eye and target, m)\n" << kUsage;
+                return std::nullopt;
+            }
+            a.eye = eye, a.target = target;
+        } else if (k == "--fov" && more && parse(argv[i + 1], a.fov_deg) && a.fov_deg >= 1 && a.fov_deg <= 170) {
+            ++i;
+        } else if (k == "--follow" && more) {
+            a.follow = argv[++i];
         } else if (k == "-h" || k == "--help") {
             std::cout << kUsage;
             std::exit(0);
@@ -159,6 +177,26 @@ struct Viewer {
     double step_ms = 0;
     StepTimings timings;
     bool shoot_requested = false;  // set by the key callback, so a short tap is not missed
+    long follow = -1;              // the body the camera tracks
+
+    // --camera and --fov when given, else the scene framed; --follow names the body to track.
+    void place_camera(float aspect) {
+        camera.fov_y = args.fov_deg * 3.14159265f / 180.0f;
+        if (args.eye) camera.look_at(*args.eye, *args.target);
+        else camera.frame(render::scene_bounds(view->world()), aspect);
+        follow = -1;
+        for (std::size_t b = 0; b < view->world().body_count(); ++b)
+            if (!args.follow.empty() && view->world().body_settings(view->world().body_at(b)).name == args.follow) follow = long(b);
+        if (!args.follow.empty() && follow < 0) std::cerr << "pbdeform-viewer: --follow: no body named '" << args.follow << "'\n";
+    }
+
+    // The camera's target on the followed body's centre, the view direction and distance kept.
+    void track() {
+        if (follow >= 0 && std::size_t(follow) < view->world().body_count()) {
+            const Aabb b = view->world().aabb(view->world().body_at(std::size_t(follow)));
+            camera.target = (b.min + b.max) * 0.5f;
+        }
+    }
 
     void reset() {
         view->reset();
@@ -199,7 +237,7 @@ struct Viewer {
         }
         substeps = view->world().settings().substeps;
         iterations = view->world().settings().iterations;
-        camera.frame(render::scene_bounds(view->world()), aspect);
+        place_camera(aspect);
         grab.reset();
         balls = 0;
         scenes = list_scenes(file);
@@ -426,6 +464,7 @@ int main(int argc, char** argv) {
             ImGui::NewFrame();
             v.input(win_w, win_h);
             v.advance();
+            v.track();
             v.panel(aspect);
 
             renderer.add_world(v.view->world(), v.view->skins(), v.options);

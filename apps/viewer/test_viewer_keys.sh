@@ -28,3 +28,11 @@ expect "PN" "frame 20, t = 0.0166667 s"       # one step while paused
 expect "P.NN" "frame 20, t = 0.03333"
 expect "..........R" "frame 20, t = 0.1666"   # reset at frame 11, ten steps after
 expect "..Q" "stopped at frame 3,"             # quit on the third frame
+# Camera options: given eye and target, field of view, a followed body; a bad --camera is exit 2.
+got=$(LIBGL_ALWAYS_SOFTWARE=1 xvfb-run -a -s "-screen 0 640x480x24" "$viewer" "$scene" --frames 5 --width 320 --height 200 \
+  --camera 2,1,3,0,0.4,0 --fov 30 --follow cube 2>&1 | tail -1)
+[[ "$got" == *"stopped at frame 5,"* ]] || { echo "FAIL: --camera --fov --follow: $got"; exit 1; }
+rc=0
+"$viewer" "$scene" --camera 1,2 >/dev/null 2>&1 || rc=$?
+[ "$rc" -eq 2 ] || { echo "FAIL: --camera 1,2 exited $rc, wanted 2"; exit 1; }
+echo "ok: camera options"
