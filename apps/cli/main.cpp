@@ -1,6 +1,5 @@
-// The pbdeform command: run and validate scene files (../shared/scene-format.md).
+// The pbdeform command: run and validate scene files (docs/scene-format.md); render and plot live beside it.
 #include <algorithm>
-#include <charconv>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
