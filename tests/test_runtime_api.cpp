@@ -313,3 +313,49 @@ TEST(RuntimeApi, PerFrameReadsAllocateNothing) {
     std::vector<Vec3> short_buffer(3);
     EXPECT_THROW(w.positions(id, short_buffer), std::invalid_argument);
 }
+
+namespace {
+struct CountingRenderer final : DebugRenderer {
+    long lines = 0, points = 0, triangles = 0;
+    float reddest = 0, bluest = 0;
+    void line(Vec3, Vec3, DebugColour c) override {
+        ++lines;
+        reddest = std::max(reddest, c.r - c.b), bluest = std::max(bluest, c.b - c.r);
+    }
+    void point(Vec3, float, DebugColour) override { ++points; }
+    void triangle(Vec3, Vec3, Vec3, DebugColour) override { ++triangles; }
+};
+}  // namespace
+
+TEST(RuntimeApi, DebugDrawShowsLinksByStrainAndEveryCollider) {
+    WorldSettings ws;
+    ws.gravity = {0, 0, 0};
+    World w(ws);
+    const BodyId id = w.add_body(lattice_cube(3, 0.1f, {0, 0, 0}, 1, 1e-3f));
+    ColliderSettings ground;
+    w.add_collider(ground);
+    ColliderSettings ball;
+    ball.shape = Sphere{{2, 0, 0}, 0.2f};
+    w.add_collider(ball);
+    CountingRenderer at_rest;
+    DebugDrawSettings only_links;
+    only_links.contacts = only_links.colliders = only_links.surfaces = false;
+    w.debug_draw(at_rest, only_links);
+    EXPECT_EQ(at_rest.lines, long(w.link_count()));
+    EXPECT_LT(at_rest.reddest, 0.01f);
+    EXPECT_LT(at_rest.bluest, 0.01f);
+    // One corner pulled out: its links stretch (red), and some of its neighbours' squeeze.
+    w.set_position(id, 0, {-0.05f, -0.05f, -0.05f});
+    CountingRenderer pulled;
+    w.debug_draw(pulled, only_links);
+    EXPECT_GT(pulled.reddest, 0.3f);
+    DebugDrawSettings all;
+    all.particles = true;
+    CountingRenderer everything;
+    const long before = pbdeform_test::g_allocations.load();
+    w.debug_draw(everything, all);
+    EXPECT_EQ(pbdeform_test::g_allocations.load(), before);
+    EXPECT_EQ(everything.points, long(w.particle_count()));
+    EXPECT_EQ(everything.triangles, long(w.body_settings(id).cage.surface.size()));
+    EXPECT_EQ(everything.lines, long(w.link_count()) + 4 + 3 * 24);  // links, the plane's square, the sphere's circles
+}

@@ -18,6 +18,7 @@
 #include <string>
 #include <vector>
 
+#include "pbdeform/debug_draw.h"
 #include "pbdeform/executor.h"
 #include "pbdeform/ids.h"
 #include "pbdeform/settings.h"
@@ -196,6 +197,10 @@ public:
     // Changes a particle's velocity by impulse / mass (N s); a pinned particle ignores it.
     // With a RayHit: a bullet's push at the point it struck.
     void apply_impulse(BodyId id, std::uint32_t particle, Vec3 impulse);
+
+    // Draws the World as it is now through the host's renderer (pbdeform/debug_draw.h).
+    // Allocates nothing.
+    void debug_draw(DebugRenderer& renderer, const DebugDrawSettings& settings = {}) const;
 
     // Moves a particle (e.g. a user drag); keeps its velocity unless reset_velocity.
     void set_position(BodyId id, std::uint32_t particle, Vec3 p, bool reset_velocity = true);
