@@ -139,6 +139,25 @@ typedef struct pbd_particles_desc {
 PBD_API pbd_particles_desc pbd_particles_desc_default(void);
 PBD_API pbd_body pbd_body_add_particles(pbd_world* w, const pbd_particles_desc* desc);
 
+/* A body voxelised from a closed triangle mesh (particles on the grid points inside it,
+ * `spacing` apart, linked to their 26 neighbours; with `cover`, every corner of each cell
+ * the solid reaches, so thin parts get whole cells), and, with `skin`, that mesh bound to it
+ * as its skin. Other fields as pbd_lattice_desc. */
+typedef struct pbd_mesh_cage_desc {
+    const char* name;
+    const float* vertices; /* xyz * vertex_count */
+    uint32_t vertex_count;
+    const uint32_t* indices; /* 3 per triangle */
+    uint32_t index_count;
+    float spacing;
+    int32_t cover, skin;
+    float mass, radius, compliance;
+    float velocity[3];
+    float friction, restitution, damping;
+} pbd_mesh_cage_desc;
+PBD_API pbd_mesh_cage_desc pbd_mesh_cage_desc_default(void);
+PBD_API pbd_body pbd_body_add_mesh_cage(pbd_world* w, const pbd_mesh_cage_desc* desc);
+
 /* Take a body or collider out; its handle (and every copy) is stale from then on. The others
  * step on exactly as in a world that never had it. */
 PBD_API int pbd_body_remove(pbd_world* w, pbd_body b);

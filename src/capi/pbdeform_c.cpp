@@ -3,6 +3,7 @@
 // use (worlds against a registry of live ones, ids by the World's own tag and generation).
 #include "pbdeform/pbdeform.h"
 
+#include <array>
 #include <cmath>
 #include <cstring>
 #include <memory>
@@ -426,6 +427,47 @@ pbd_body pbd_body_add_particles(pbd_world* w, const pbd_particles_desc* desc) {
         s.mass = d.mass;
         common_body(s, d.name, d.radius, d.compliance, d.velocity, d.friction, d.restitution, d.damping, fn);
         return add_body(c, s);
+    });
+}
+
+pbd_mesh_cage_desc pbd_mesh_cage_desc_default(void) {
+    const BodySettings d;
+    pbd_mesh_cage_desc m{};
+    m.spacing = 0.05f;
+    m.cover = 1;
+    m.skin = 1;
+    m.mass = d.mass, m.radius = d.radius, m.compliance = d.link_compliance;
+    m.friction = d.friction, m.restitution = d.restitution, m.damping = d.damping;
+    return m;
+}
+
+pbd_body pbd_body_add_mesh_cage(pbd_world* w, const pbd_mesh_cage_desc* desc) {
+    return guarded("pbd_body_add_mesh_cage", pbd_body(0), [&] {
+        const char* fn = "pbd_body_add_mesh_cage";
+        pbd_world& c = checked(w, fn);
+        const pbd_mesh_cage_desc& d = *nonnull(desc, fn, "desc");
+        require(d.vertex_count > 0 && d.vertices, fn, "needs vertices");
+        require(d.index_count >= 3 && d.index_count % 3 == 0 && d.indices, fn, "needs triangles (indices, a multiple of 3)");
+        require(d.spacing > 0 && std::isfinite(d.spacing), fn, "spacing must be > 0");
+        Mesh m;
+        for (uint32_t i = 0; i < d.vertex_count; ++i) m.positions.push_back({d.vertices[3 * i], d.vertices[3 * i + 1], d.vertices[3 * i + 2]});
+        m.indices.assign(d.indices, d.indices + d.index_count);
+        for (std::uint32_t i : m.indices) require(i < d.vertex_count, fn, "index " + std::to_string(i) + " out of range");
+        compute_normals(m);
+        BodySettings s;
+        s.cage = cage::from_mesh(m, d.spacing, 26, false, d.cover != 0).cage;
+        s.mass = d.mass;
+        common_body(s, d.name, d.radius, d.compliance, d.velocity, d.friction, d.restitution, d.damping, fn);
+        // The skin binds before the body joins, so a bad mesh leaves the world as it was.
+        std::optional<Skin> skin;
+        if (d.skin) {
+            std::vector<std::array<std::uint32_t, 2>> links(s.cage.links.begin(), s.cage.links.end());
+            skin.emplace(m, std::span<const Vec3>(s.cage.positions), std::span<const std::array<std::uint32_t, 2>>(links), SkinSettings{},
+                         c.exec.get());
+        }
+        const pbd_body b = add_body(c, s);
+        if (skin) c.skins[body_id(b).index] = std::move(skin);
+        return b;
     });
 }
 

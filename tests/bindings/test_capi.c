@@ -83,6 +83,13 @@ static void misuse(pbd_world* w, pbd_body good_body, pbd_body bad_body, pbd_coll
         ZERO(pbd_world_event_count(w));
         REFUSED(pbd_world_events(w, &ev, 1), PBD_ERROR_INVALID_ARGUMENT);
         ZERO(pbd_body_add_lattice(w, NULL));
+        ZERO(pbd_body_add_mesh_cage(w, NULL));
+        ZERO(pbd_body_add_particles(w, NULL));
+        ZERO(pbd_world_frame_dt(w));
+        ZERO(pbd_world_duration(w));
+        ZERO(pbd_world_time(w));
+        ZERO(pbd_world_kinetic_energy(w));
+        REFUSED(pbd_body_set_skin(w, 1, buf, 3, idx, 3), PBD_ERROR_INVALID_ARGUMENT);
         ZERO(pbd_collider_add(w, NULL));
         pbd_world_destroy(w); /* ignored */
     }
@@ -93,6 +100,8 @@ static void misuse(pbd_world* w, pbd_body good_body, pbd_body bad_body, pbd_coll
     REFUSED(pbd_body_center_of_mass(w, bad_body, buf), PBD_ERROR_INVALID_ARGUMENT);
     REFUSED(pbd_body_set_position(w, bad_body, 0, buf), PBD_ERROR_INVALID_ARGUMENT);
     REFUSED(pbd_body_apply_impulse(w, bad_body, 0, buf), PBD_ERROR_INVALID_ARGUMENT);
+    ZERO(pbd_body_mass(w, bad_body));
+    ZERO(pbd_body_broken_link_count(w, bad_body));
     ZERO(pbd_body_skin_vertex_count(w, bad_body));
     ZERO(pbd_body_skin_index_count(w, bad_body));
     REFUSED(pbd_body_skin_vertices(w, bad_body, buf, 4), PBD_ERROR_INVALID_ARGUMENT);
@@ -229,6 +238,30 @@ int main(int argc, char** argv) {
         free(p);
     }
     CHECK(at == ref_size);
+
+    /* A mesh-cage body with its mesh as skin: an octahedron falls and the skin follows. */
+    {
+        const float v[6 * 3] = {0.3f, 1, 0, -0.3f, 1, 0, 0, 1.3f, 0, 0, 0.7f, 0, 0, 1, 0.3f, 0, 1, -0.3f};
+        const uint32_t t[8 * 3] = {0, 2, 4, 2, 1, 4, 1, 3, 4, 3, 0, 4, 2, 0, 5, 1, 2, 5, 3, 1, 5, 0, 3, 5};
+        pbd_mesh_cage_desc m = pbd_mesh_cage_desc_default();
+        pbd_world* g = pbd_world_create(&settings);
+        pbd_body oct;
+        float skin0[18], skin1[18];
+        m.vertices = v, m.vertex_count = 6, m.indices = t, m.index_count = 24, m.spacing = 0.1f, m.mass = 1;
+        oct = pbd_body_add_mesh_cage(g, &m);
+        CHECK(oct != 0 && pbd_body_particle_count(g, oct) > 4);
+        CHECK(pbd_body_skin_vertex_count(g, oct) == 6);
+        CHECK(pbd_body_skin_vertices(g, oct, skin0, 6) == PBD_OK);
+        CHECK(pbd_world_step(g, 0.25f) == PBD_OK);
+        CHECK(pbd_body_skin_vertices(g, oct, skin1, 6) == PBD_OK);
+        CHECK(skin1[1] < skin0[1] - 0.1f); /* a quarter second of free fall moved the skin down */
+        m.index_count = 23;
+        ZERO(pbd_body_add_mesh_cage(g, &m));
+        m.index_count = 24, m.spacing = 0;
+        ZERO(pbd_body_add_mesh_cage(g, &m));
+        CHECK(pbd_world_body_count(g) == 1);
+        pbd_world_destroy(g);
+    }
 
     /* A kinematic ball driven into a lattice: it reaches each target and pushes the cube. */
     {
