@@ -126,9 +126,11 @@ struct Solver {
         P4* x = ctx.x;
         const int rings = spread ? patch_rings(s.body_wave[s.body[f]], ctx.h) : 0;
         const std::uint32_t at = rings > 0 ? patch(f, rings) : UINT32_MAX;
-        const P4 c0 = centre();
         float w_eff;
-        Vec3 arm = q.q;
+        // The body takes the impulse at the contact point. Through the patch's centre instead
+        // (which keeps angular momentum exact), a ball resting on the surface was turned about
+        // a point beside its contact and spun up.
+        const Vec3 arm = q.q;
         float inv_m = 0;
         if (at == UINT32_MAX) {
             w_eff = q.u * q.u * x[ia].w + q.v * q.v * x[ib].w + q.w * q.w * x[ic].w;
@@ -136,17 +138,6 @@ struct Solver {
             const float m = s.patch_phi[at];
             inv_m = m > 0 ? 1 / m : 0;
             w_eff = inv_m;
-            if (m > 0) {
-                // The impulses' line through the patch's impulse-weighted centre keeps the
-                // angular momentum the particles take equal to what the body gives.
-                Vec3 sum{};
-                const std::uint32_t count = s.patch_particle[at];
-                for (std::uint32_t e = at + 1; e <= at + count; ++e) {
-                    const std::uint32_t p = s.patch_particle[e];
-                    if (x[p].w > 0) sum = sum + diff(x[p], c0) * (ctx.mass[p] * s.patch_phi[e]);
-                }
-                arm = sum * inv_m;
-            }
         }
         const float wb = inv_mass_at(b, arm, n);
         if (!(w_eff + wb > 0)) return;
