@@ -4,7 +4,8 @@
 # block squashes under another and springs back.
 # Writes the run (summary.json, final.json, stats.csv, OBJ frames, a .glb), the chart
 # (stats.png), and, where the renderer is built, the strip (strip.png: before, impact,
-# after, end), a video (showcase.mp4, three times slower than real time) and every frame.
+# after, end; close.png: the crate up close), a video (showcase.mp4, three times slower than
+# real time) and every frame.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup.sh
@@ -21,9 +22,10 @@ rc=0
 build/pbdeform render "$scene" --out "$out/render" --every 2 --strip "$out/strip.png" \
   --mp4 "$out/showcase.mp4" --slow 3 || rc=$?
 if [ "$rc" -eq 0 ]; then
-  echo "demo: before, impact, after and end: $out/strip.png"
+  # The struck crate up close, from the side the ball came from: the dent across the planks.
+  build/pbdeform render "$scene" --out "$out/close" --every 1000 --view contact --strip "$out/close.png" --quiet
+  echo "demo: before, impact, after and end: $out/strip.png (the crate up close: $out/close.png)"
   echo "demo: the video: $out/showcase.mp4 (every frame: $out/render/frames/)"
-  echo "demo: look closer: build/pbdeform render $scene --out $out/close --view contact --strip $out/close.png"
 elif [ "$rc" -ne 2 ]; then
   exit "$rc"
 fi
