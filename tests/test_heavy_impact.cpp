@@ -205,3 +205,26 @@ TEST(Surface, FixedRodDoesNotSlipBetweenParticles) {
         }
     }
 }
+
+TEST(Surface, HeavyBallRestsOnALightSlab) {
+    // A 5 kg ball set down on a free slab of 3.8 g particles lying on the ground: it stays on
+    // the slab. Taken in one order every substep, the faces of its dent pushed it along until
+    // it rolled off; with the particles as spheres only it sinks through.
+    World w({.substeps = 10});
+    BodySettings b;
+    b.name = "slab";
+    b.cage = cage::lattice({-0.5f, 0.025f, -0.5f}, {0.5f, 0.125f, 0.5f}, 0.05f, 26);
+    b.mass = 0.0038f * float(b.cage.positions.size());
+    b.radius = 0.025f;
+    b.link_compliance = 1e-6f;
+    w.add_body(b);
+    w.add_collider({Plane{{0, 1, 0}, 0}});
+    auto ball = w.add_collider({.shape = Sphere{{0.01f, 0.21f, 0.02f}, 0.05f}, .motion = Motion::dynamic, .mass = 5});
+    for (int f = 0; f < 180; ++f) w.step(1.0f / 60);
+    const ColliderState s = w.collider_state(ball);
+    std::printf("after 3 s: height %.4f m, %.3f m from where it was set down, %.3f m/s\n", double(s.position.y),
+                double(std::hypot(s.position.x - 0.01f, s.position.z - 0.02f)), double(length(s.velocity)));
+    EXPECT_GT(s.position.y, 0.15f + 0.04f) << "the ball sank into the slab";
+    EXPECT_LT(std::hypot(s.position.x - 0.01f, s.position.z - 0.02f), 0.25f) << "the ball rolled away";
+    EXPECT_LT(length(s.velocity), 0.2f);
+}

@@ -406,7 +406,10 @@ void solve_rigid_surface(const SoftContext& ctx, Rigid& b, SoftSurface& s, float
             b.px += double(step.x), b.py += double(step.y), b.pz += double(step.z);
             refresh_shape(b);
         }
-        for (std::uint32_t f : s.faces) solver.face(f);
+        // Every other substep backwards: in one fixed order the first faces of a dent win, and
+        // a ball resting in it was pushed along until it rolled off.
+        if (ctx.reverse) for (std::size_t j = s.faces.size(); j-- > 0;) solver.face(s.faces[j]);
+        else for (std::uint32_t f : s.faces) solver.face(f);
     }
 }
 

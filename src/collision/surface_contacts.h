@@ -66,6 +66,7 @@ struct SoftContext {
     const std::uint32_t* adj_begin;  // CSR of linked neighbours
     const std::uint32_t* adj;
     float h;
+    bool reverse;  // take the faces in reverse order (every other substep)
 };
 
 // The faces within reach of b's swept bounds, then b marched along its substep's travel

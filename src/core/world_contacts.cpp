@@ -15,7 +15,8 @@ void World::State::rebuild_surface() {
 void World::State::solve_rigid_surface(std::size_t r) {
     if (surface.empty()) return;
     const collision::ParticleMaterial mat{radius.data(), body_of.data(), body_friction.data(), body_restitution.data()};
-    const collision::SoftContext ctx{x.data(), x_prev.data(), mass.data(), mat, adj_begin.data(), adj.data(), step_h};
+    const collision::SoftContext ctx{x.data(), x_prev.data(), mass.data(), mat, adj_begin.data(), adj.data(), step_h,
+                                     (substep_counter & 1) != 0};
     collision::solve_rigid_surface(ctx, rigids[r], surface, min_radius);
 }
 
@@ -24,7 +25,8 @@ void World::State::solve_rigid_surface(std::size_t r) {
 void World::State::solve_fixed_surface() {
     if (!surface.any_holes) return;
     const collision::ParticleMaterial mat{radius.data(), body_of.data(), body_friction.data(), body_restitution.data()};
-    const collision::SoftContext ctx{x.data(), x_prev.data(), mass.data(), mat, adj_begin.data(), adj.data(), step_h};
+    const collision::SoftContext ctx{x.data(), x_prev.data(), mass.data(), mat, adj_begin.data(), adj.data(), step_h,
+                                     (substep_counter & 1) != 0};
     bool measured = false;
     for (const collision::ColliderRt& c : fixed) {
         if (c.type != collision::ShapeType::sphere && c.type != collision::ShapeType::box && c.type != collision::ShapeType::capsule)
