@@ -1,4 +1,5 @@
 // Ray casts against the soft bodies (a bullet, a mouse pick) and the impulse that answers one.
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -37,6 +38,22 @@ float ray_sphere(Vec3 o, Vec3 d, Vec3 c, float r) {
     return -b - std::sqrt(disc);
 }
 
+// Where the ray enters the box [lo, hi], or a negative value when it misses it.
+float ray_box(Vec3 o, Vec3 d, Vec3 lo, Vec3 hi) {
+    float t0 = 0, t1 = std::numeric_limits<float>::infinity();
+    for (int a = 0; a < 3; ++a) {
+        if (std::fabs(d[a]) < 1e-30f) {
+            if (o[a] < lo[a] || o[a] > hi[a]) return -1;
+            continue;
+        }
+        float near = (lo[a] - o[a]) / d[a], far = (hi[a] - o[a]) / d[a];
+        if (near > far) std::swap(near, far);
+        t0 = std::max(t0, near), t1 = std::min(t1, far);
+        if (t0 > t1) return -1;
+    }
+    return t0;
+}
+
 }  // namespace
 
 std::optional<RayHit> World::ray_cast(Vec3 origin, Vec3 direction, float max_distance) const {
@@ -51,6 +68,16 @@ std::optional<RayHit> World::ray_cast(Vec3 origin, Vec3 direction, float max_dis
     for (std::uint32_t bi = 0; bi < s.bodies.size(); ++bi) {
         const State::BodyRec& b = s.bodies[bi];
         if (b.count == 0) continue;
+        // The body's bounds first (a pass over its particles, cheaper than its triangles).
+        Vec3 lo = xyz(s.x[b.first]), hi = lo;
+        float reach = 0;
+        for (std::uint32_t i = b.first; i < b.first + b.count; ++i) {
+            const Vec3 p = xyz(s.x[i]);
+            lo = vmin(lo, p), hi = vmax(hi, p), reach = std::max(reach, s.radius[i]);
+        }
+        const Vec3 grow{reach + 1e-4f, reach + 1e-4f, reach + 1e-4f};
+        const float enter = ray_box(origin, d, lo - grow, hi + grow);
+        if (!(enter >= 0 && enter <= best_t)) continue;
         const auto& faces = b.settings.cage.surface;
         if (!faces.empty()) {
             for (std::size_t f = 0; f < faces.size(); ++f) {
