@@ -13,7 +13,8 @@ namespace pbdeform::cage {
 // neighbour pair once (axes, + face diagonals, + body diagonals), grouped in colour classes
 // (offset x the start point's parity along one axis the offset crosses: 2 per offset, 26
 // for the 26-neighbourhood), each sorted by particle index, so a class runs along the
-// grid's rows. 0: no links.
+// grid's rows. 0: no links. Cage::surface gets the box's boundary triangles (a lattice one
+// point thick: its quads once, a two-sided sheet).
 // Throws std::invalid_argument on a bad spacing, box or neighbourhood.
 Cage lattice(Vec3 min, Vec3 max, float spacing, int neighbourhood = 26);
 
@@ -63,6 +64,7 @@ struct MeshCage {
 // triangles or with an index out of range, a non-finite vertex, more than 2^24 grid
 // points, or no grid point inside the mesh (a mesh too thin for the spacing).
 // With `tets`, every grid cell whose 8 corners are all kept is split as lattice_tets does.
+// Cage::surface gets the faces of those whole cells that no other whole cell shares.
 // With `cover`, also every corner of each grid cell whose centre is inside or within half the
 // cell's diagonal of the surface: parts thinner than the spacing get whole cells instead of
 // chains of particles (which are hinges); the cage then reaches up to a spacing beyond the mesh.
