@@ -4,7 +4,9 @@
 
 #include <vector>
 
+#include "pbdeform/asset.h"
 #include "pbdeform/cage.h"
+#include "pbdeform/mesh.h"
 #include "pbdeform/world.h"
 
 using namespace pbdeform;
@@ -62,6 +64,41 @@ void BM_RayCast(benchmark::State& state) {
     for (auto _ : state) benchmark::DoNotOptimize(w.ray_cast({0.2f, 5, 0.2f}, {0, -1, 0}, 100));
 }
 BENCHMARK(BM_RayCast)->Unit(benchmark::kMicrosecond);
+
+// A prop with a render mesh of ~20k vertices: making its asset (voxelising at 2.5 cm, colouring,
+// binding the skin) against placing 50 instances of it (add_instances + a skin copy each).
+Mesh crate_mesh() { return make_rounded_box({0.25f, 0.25f, 0.25f}, 0.05f, 28); }
+
+BodyAsset crate_asset(const Mesh& mesh) {
+    BodySettings b;
+    b.cage = cage::from_mesh(mesh, 0.025f, 26, false, true).cage;
+    b.mass = 20;
+    b.radius = 0.0125f;
+    b.link_compliance = 1e-5f;
+    return make_body_asset(b, &mesh);
+}
+
+void BM_MakeAsset(benchmark::State& state) {
+    const Mesh mesh = crate_mesh();
+    for (auto _ : state) benchmark::DoNotOptimize(crate_asset(mesh));
+    state.counters["vertices"] = double(mesh.positions.size());
+}
+BENCHMARK(BM_MakeAsset)->Unit(benchmark::kMillisecond);
+
+void BM_Place50Instances(benchmark::State& state) {
+    const BodyAsset asset = crate_asset(crate_mesh());
+    std::vector<Transform> poses(50);
+    for (int k = 0; k < 50; ++k) poses[std::size_t(k)].translation = {1.0f * float(k % 10), 0.3f, 1.0f * float(k / 10)};
+    for (auto _ : state) {
+        World w;
+        const auto ids = w.add_instances(asset.body, poses);
+        std::vector<Skin> skins(ids.size(), *asset.skin);
+        for (std::size_t k = 0; k < skins.size(); ++k) skins[k].reset_rotations(poses[k].rotation);
+        benchmark::DoNotOptimize(skins.data());
+    }
+    state.counters["particles"] = double(50 * asset.body.cage.positions.size());
+}
+BENCHMARK(BM_Place50Instances)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 

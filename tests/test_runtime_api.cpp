@@ -9,6 +9,8 @@
 #include <vector>
 
 #include "alloc_counter.h"
+#include "pbdeform/asset.h"
+#include "pbdeform/cage.h"
 #include "pbdeform/mesh.h"
 #include "pbdeform/scene.h"
 #include "pbdeform/skin.h"
@@ -358,4 +360,48 @@ TEST(RuntimeApi, DebugDrawShowsLinksByStrainAndEveryCollider) {
     EXPECT_EQ(everything.points, long(w.particle_count()));
     EXPECT_EQ(everything.triangles, long(w.body_settings(id).cage.surface.size()));
     EXPECT_EQ(everything.lines, long(w.link_count()) + 4 + 3 * 24);  // links, the plane's square, the sphere's circles
+}
+
+TEST(RuntimeApi, OneAssetSkinsEveryPlacedInstance) {
+    Mesh mesh = make_rounded_box({0.2f, 0.15f, 0.1f}, 0.04f, 6);
+    BodySettings body;
+    body.name = "crate";
+    body.cage = cage::from_mesh(mesh, 0.05f, 26, false, true).cage;
+    body.mass = 4;
+    body.radius = 0.025f;
+    body.link_compliance = 1e-5f;
+    const BodyAsset asset = make_body_asset(body, &mesh);
+    ASSERT_TRUE(asset.skin);
+    ASSERT_EQ(asset.body.cage.link_colours.size(), asset.body.cage.links.size());
+    World w;
+    ColliderSettings ground;
+    w.add_collider(ground);
+    std::vector<Transform> poses(3);
+    poses[0].translation = {0, 0.5f, 0};
+    poses[1].translation = {1, 0.5f, 0}, poses[1].rotation = quat_from_axis_angle({0, 0, 1}, 1.5707964f);
+    poses[2].translation = {-1, 0.6f, 0.5f}, poses[2].rotation = quat_from_axis_angle(normalize(Vec3{1, 1, 0}), 2.0f);
+    const std::vector<BodyId> ids = w.add_instances(asset.body, poses);
+    ASSERT_EQ(ids.size(), 3u);
+    std::vector<Skin> skins(3, *asset.skin);
+    for (std::size_t k = 0; k < 3; ++k) {
+        skins[k].reset_rotations(poses[k].rotation);
+        skins[k].update(w, ids[k]);
+        float worst = 0;
+        for (std::size_t v = 0; v < mesh.positions.size(); ++v)
+            worst = std::max(worst, length(skins[k].positions()[v] - poses[k].apply(mesh.positions[v])));
+        EXPECT_LT(worst, 1e-4f) << "instance " << k;  // at rest, each skin is the mesh at its pose
+    }
+    for (int f = 0; f < 60; ++f) w.step(1.0f / 60);
+    for (std::size_t k = 0; k < 3; ++k) {
+        skins[k].update(w, ids[k]);
+        Vec3 lo, hi;
+        Mesh now = skins[k].mesh();
+        mesh_bounds(now, lo, hi);
+        EXPECT_TRUE(is_finite(lo) && is_finite(hi));
+        EXPECT_GT(lo.y, -0.03f) << "instance " << k << " sank through the ground";
+        // The box keeps its size (its bounds' diagonal; a turned box's bounds are larger).
+        Vec3 mlo, mhi;
+        mesh_bounds(mesh, mlo, mhi);
+        EXPECT_NEAR(length(hi - lo) / length(mhi - mlo), 1.0f, 0.35f);  // a turned box's bounds differ
+    }
 }

@@ -62,6 +62,9 @@ public:
 
     // The next update starts the rotations cold again (e.g. after a teleport).
     void reset_rotations();
+    // The next update starts every particle's rotation from `start` (a placed instance's pose
+    // rotation: its skin is right from the first update, without converging over frames).
+    void reset_rotations(Quat start);
 
     std::span<const Vec3> positions() const { return deformed_.positions; }
     std::span<const Vec3> normals() const { return deformed_.normals; }

@@ -98,6 +98,8 @@ public:
     // of many bodies loads in time linear in their number, not quadratic). Every body is
     // checked first: on a throw the World is unchanged.
     std::vector<BodyId> add_bodies(std::span<const BodySettings> bodies);
+    // Instances of one body (a BodyAsset's), one per pose, added as one batch.
+    std::vector<BodyId> add_instances(const BodySettings& body, std::span<const Transform> poses);
     ColliderId add_collider(const ColliderSettings& collider);
     // Takes a body or collider out; the others step on exactly as in a World that never had
     // it (bit for bit), and its id, like every copy of it, is stale from now on. body_at and

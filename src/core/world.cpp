@@ -788,8 +788,8 @@ BodyId World::add_body(const BodySettings& body) {
     return add_bodies(std::span<const BodySettings>(&body, 1)).front();
 }
 
-BodyId World::add_body(const BodySettings& body, const Transform& pose) {
-    s_->not_while_stepping("add_body");
+namespace {
+BodySettings posed(const BodySettings& body, const Transform& pose) {
     if (!is_finite(pose.translation) || !is_finite(pose.scale) || !(pose.scale.x > 0 && pose.scale.y > 0 && pose.scale.z > 0))
         fail("body '" + body.name + "': the spawn pose needs a finite translation and a scale > 0");
     const Quat& q = pose.rotation;
@@ -800,7 +800,21 @@ BodyId World::add_body(const BodySettings& body, const Transform& pose) {
     BodySettings placed = body;
     for (Vec3& p : placed.cage.positions) p = t.apply(p);
     placed.velocity = rotate(t.rotation, body.velocity);
-    return add_body(placed);
+    return placed;
+}
+}  // namespace
+
+std::vector<BodyId> World::add_instances(const BodySettings& body, std::span<const Transform> poses) {
+    s_->not_while_stepping("add_instances");
+    std::vector<BodySettings> placed;
+    placed.reserve(poses.size());
+    for (const Transform& p : poses) placed.push_back(posed(body, p));
+    return add_bodies(placed);
+}
+
+BodyId World::add_body(const BodySettings& body, const Transform& pose) {
+    s_->not_while_stepping("add_body");
+    return add_body(posed(body, pose));
 }
 
 namespace {

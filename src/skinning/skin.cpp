@@ -393,6 +393,11 @@ void Skin::update(const World& world, BodyId body, TaskExecutor* exec) {
     update(std::span<const Vec3>(read_buffer_), exec);
 }
 
+void Skin::reset_rotations(Quat start) {
+    std::fill(rotations_.begin(), rotations_.end(), normalize(start));
+    cold_ = false;
+}
+
 void Skin::reset_rotations() {
     std::fill(rotations_.begin(), rotations_.end(), Quat{});
     cold_ = true;
