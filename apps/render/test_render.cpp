@@ -39,8 +39,9 @@ fs::path temp_dir(const std::string& name) {
     return d;
 }
 
-// The whole output of a command (stdout and stderr), and its exit status.
-std::string output_of(const std::string& cmd, int& status) {
+// The whole output of a command (stdout and stderr), and its exit status (used by the tests
+// that need the renderer).
+[[maybe_unused]] std::string output_of(const std::string& cmd, int& status) {
     std::string out;
     FILE* p = popen((cmd + " 2>&1").c_str(), "r");
     if (!p) return out;
