@@ -65,15 +65,16 @@ void BM_RayCast(benchmark::State& state) {
 }
 BENCHMARK(BM_RayCast)->Unit(benchmark::kMicrosecond);
 
-// A prop with a render mesh of ~20k vertices: making its asset (voxelising at 2.5 cm, colouring,
-// binding the skin) against placing 50 instances of it (add_instances + a skin copy each).
-Mesh crate_mesh() { return make_rounded_box({0.25f, 0.25f, 0.25f}, 0.05f, 28); }
+// A 50 cm crate with a render mesh of ~20k vertices: making its asset (voxelising at 5 cm,
+// colouring, binding the skin) against placing 50 instances of it (add_instances + a skin
+// copy each).
+Mesh crate_mesh() { return make_rounded_box({0.25f, 0.25f, 0.25f}, 0.05f, 10); }
 
 BodyAsset crate_asset(const Mesh& mesh) {
     BodySettings b;
-    b.cage = cage::from_mesh(mesh, 0.025f, 26, false, true).cage;
+    b.cage = cage::from_mesh(mesh, 0.05f, 26, false, true).cage;
     b.mass = 20;
-    b.radius = 0.0125f;
+    b.radius = 0.025f;
     b.link_compliance = 1e-5f;
     return make_body_asset(b, &mesh);
 }
