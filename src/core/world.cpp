@@ -50,7 +50,9 @@ void reserve_rigid_scratch(World::State& s) {
 }  // namespace
 
 bool World::State::bodies_within_reach(float margin) {
-    body_bounds.resize(2 * bodies.size());  // sized by add_bodies: a no-op here
+    // Sized by add_bodies: no-ops here.
+    body_bounds.resize(2 * bodies.size());
+    body_sweep.resize(bodies.size());
     std::size_t colliding = 0;
     for (std::size_t b = 0; b < bodies.size(); ++b) {
         const BodyRec& r = bodies[b];
@@ -62,17 +64,23 @@ bool World::State::bodies_within_reach(float margin) {
             const Vec3 p = xyz(x[i]);
             lo = vmin(lo, p), hi = vmax(hi, p), reach = std::max(reach, radius[i]);
         }
+        if (!is_finite(lo) || !is_finite(hi)) return true;  // let find() meet what is wrong
         // Half the margin each side: two bodies are within reach when a pair could be.
         const float grow = reach + 0.5f * margin + 1e-4f;
-        if (!is_finite(lo) || !is_finite(hi)) return true;  // let find() meet what is wrong
         body_bounds[2 * colliding] = lo - Vec3{grow, grow, grow};
         body_bounds[2 * colliding + 1] = hi + Vec3{grow, grow, grow};
-        for (std::size_t o = 0; o < colliding; ++o) {
-            const Vec3 &alo = body_bounds[2 * o], &ahi = body_bounds[2 * o + 1], &blo = body_bounds[2 * colliding],
-                       &bhi = body_bounds[2 * colliding + 1];
-            if (alo.x <= bhi.x && blo.x <= ahi.x && alo.y <= bhi.y && blo.y <= ahi.y && alo.z <= bhi.z && blo.z <= ahi.z) return true;
-        }
+        body_sweep[colliding] = std::uint32_t(colliding);
         ++colliding;
+    }
+    // Sweep and prune along x: each box against those starting before it ends.
+    const auto sweep = std::span<std::uint32_t>(body_sweep.data(), colliding);
+    std::sort(sweep.begin(), sweep.end(), [&](std::uint32_t a, std::uint32_t b) { return body_bounds[2 * a].x < body_bounds[2 * b].x; });
+    for (std::size_t k = 0; k < sweep.size(); ++k) {
+        const Vec3 &alo = body_bounds[2 * sweep[k]], &ahi = body_bounds[2 * sweep[k] + 1];
+        for (std::size_t o = k + 1; o < sweep.size() && body_bounds[2 * sweep[o]].x <= ahi.x; ++o) {
+            const Vec3 &blo = body_bounds[2 * sweep[o]], &bhi = body_bounds[2 * sweep[o] + 1];
+            if (alo.y <= bhi.y && blo.y <= ahi.y && alo.z <= bhi.z && blo.z <= ahi.z) return true;
+        }
     }
     return false;
 }
@@ -903,6 +911,7 @@ std::vector<BodyId> World::add_bodies(std::span<const BodySettings> bodies) {
     s.rebuild_surface();
     s.contacts.list.reserve(s.x.size());
     s.body_bounds.resize(2 * s.bodies.size());
+    s.body_sweep.resize(s.bodies.size());
     if (s.any_pairs) s.pairs.reserve(s.x.size());
     reserve_rigid_scratch(s);
     return ids;

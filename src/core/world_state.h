@@ -169,7 +169,8 @@ struct World::State {
     // Whether two colliding bodies' bounds come within reach of each other (or some body
     // collides with itself): far-apart bodies skip the pair search.
     bool bodies_within_reach(float margin);
-    std::vector<Vec3> body_bounds;  // scratch of bodies_within_reach
+    std::vector<Vec3> body_bounds;         // scratch of bodies_within_reach
+    std::vector<std::uint32_t> body_sweep;  // the same: boxes in order of their lowest x
     // add_bodies' commit of one checked body (the layouts are rebuilt after the batch).
     BodyId commit_body(const BodySettings& body, std::vector<std::uint16_t> colours);
 

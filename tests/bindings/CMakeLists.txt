@@ -18,7 +18,16 @@ add_executable(test_capi test_capi.c)
 set_target_properties(test_capi PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF
   LINKER_LANGUAGE CXX)  # the C++ driver links, so the sanitizer builds' runtimes match
 target_compile_options(test_capi PRIVATE -Wall -Wextra -pedantic $<$<BOOL:${PBDEFORM_WERROR}>:-Werror>)
-target_link_libraries(test_capi PRIVATE pbdeform_shared m)
+if(CMAKE_CXX_FLAGS MATCHES "-fsanitize")
+  # Under the sanitizers the C API is linked in statically: one copy of their runtime for the
+  # program and the library (a shared library built with them meets a second one).
+  add_library(pbdeform_capi_static STATIC ${PROJECT_SOURCE_DIR}/src/capi/pbdeform_c.cpp)
+  target_include_directories(pbdeform_capi_static PRIVATE ${PROJECT_SOURCE_DIR}/src)
+  target_link_libraries(pbdeform_capi_static PUBLIC pbdeform pbdeform_tbb)
+  target_link_libraries(test_capi PRIVATE pbdeform_capi_static m)
+else()
+  target_link_libraries(test_capi PRIVATE pbdeform_shared m)
+endif()
 foreach(scene IN LISTS PBDEFORM_BINDING_SCENES)
   add_test(NAME capi_${scene}
     COMMAND test_capi ${PROJECT_SOURCE_DIR}/examples/${scene}.json ${PBDEFORM_BINDING_FRAMES}
