@@ -14,15 +14,22 @@ ctest --test-dir build --output-on-failure -j "$jobs"
 # Sanitizers. The renderer and viewer stay out (no tests; the GL drivers are not ours) and
 # the consumer projects too (they link without the sanitizer runtime).
 asan_cxx=g++
+asan_cc=gcc
 sanitize="-fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer"
 if command -v clang++-14 >/dev/null; then
   asan_cxx=clang++-14
+  asan_cc=clang-14
   sanitize="$sanitize -fsanitize=fuzzer-no-link"  # coverage for the fuzzers; harmless elsewhere
 fi
 # The Python and C# bindings stay out too (their interpreters would need the runtime preloaded);
 # the C API and its C test are in.
+# The C compiler must be the C++ one's kin: CMake links a target with C sources (the C API's
+# test) with the C compiler's implicit libraries too, and gcc's would bring its own ASan runtime.
+if [ -f build-asan/CMakeCache.txt ] && ! grep -q "^CMAKE_C_COMPILER:FILEPATH=.*$asan_cc\$" build-asan/CMakeCache.txt; then
+  rm -rf build-asan  # configured before with another C compiler
+fi
 if [ ! -f build-asan/CMakeCache.txt ]; then
-  CXX=$asan_cxx cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DPBDEFORM_BUILD_BENCH=OFF \
+  CC=$asan_cc CXX=$asan_cxx cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DPBDEFORM_BUILD_BENCH=OFF \
     -DPBDEFORM_BUILD_VIEWER=OFF -DPBDEFORM_BUILD_FUZZERS=ON -DPBDEFORM_BUILD_BINDINGS=OFF \
     -DCMAKE_CXX_FLAGS="$sanitize" -DCMAKE_EXE_LINKER_FLAGS="-fsanitize=address,undefined" >/dev/null
 elif ! grep -q '^PBDEFORM_BUILD_BINDINGS:BOOL=OFF' build-asan/CMakeCache.txt; then
