@@ -475,11 +475,12 @@ void Renderer::add_broken_links(const World& world, std::span<const std::pair<st
         if (body >= world.body_count()) continue;
         if (body != cached_body) x = world.positions(world.body_at(body)), cached_body = body;
         if (link[0] >= x.size() || link[1] >= x.size()) continue;
-        // Stubs of at most two contact radii: an end thrown far away must not draw a long line.
+        // Each broken end drawn at most two contact radii long: an end thrown far away must not
+        // draw a long line.
         const Vec3 a = x[link[0]], b = x[link[1]];
-        const float len = length(b - a), stub = std::min(0.3f * len, 2.0f * world.body_settings(world.body_at(body)).radius);
+        const float len = length(b - a), end_length = std::min(0.3f * len, 2.0f * world.body_settings(world.body_at(body)).radius);
         if (!(len > 0)) continue;
-        const Vec3 d = (b - a) / len * stub;
+        const Vec3 d = (b - a) / len * end_length;
         line(a, a + d, {20, 20, 20, 255});
         line(b, b - d, {20, 20, 20, 255});
     }
