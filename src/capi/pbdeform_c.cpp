@@ -353,32 +353,40 @@ int pbd_body_apply_impulse(pbd_world* w, pbd_body b, uint32_t particle, const fl
 }
 
 namespace {
-void common_body(BodySettings& s, const char* name, float radius, float compliance, const float* velocity, float friction,
-                 float restitution, float damping, const char* fn) {
-    if (name) s.name = name;
-    s.radius = radius;
-    s.link_compliance = compliance;
-    s.velocity = vec3(velocity, fn, "velocity");
-    s.friction = friction;
-    s.restitution = restitution;
-    s.damping = damping;
+// The fields every body descriptor has, into the settings.
+template <class Desc>
+void common_body(BodySettings& s, const Desc& d, const char* fn) {
+    if (d.name) s.name = d.name;
+    s.mass = d.mass;
+    s.radius = d.radius;
+    s.link_compliance = d.compliance;
+    s.velocity = vec3(d.velocity, fn, "velocity");
+    s.friction = d.friction;
+    s.restitution = d.restitution;
+    s.damping = d.damping;
 }
 pbd_body add_body(pbd_world& w, const BodySettings& s) {
     const BodyId id = w.world.add_body(s);
     w.skins.resize(w.world.body_count());
     return handle_of(id);
 }
+
+// A body descriptor with BodySettings' defaults in the fields every descriptor has.
+template <class Desc>
+Desc body_desc_default() {
+    const BodySettings d;
+    Desc desc{};
+    desc.mass = d.mass, desc.radius = d.radius, desc.compliance = d.link_compliance;
+    desc.friction = d.friction, desc.restitution = d.restitution, desc.damping = d.damping;
+    return desc;
+}
+
 }  // namespace
 
 pbd_lattice_desc pbd_lattice_desc_default(void) {
-    const BodySettings d;
-    pbd_lattice_desc l{};
+    pbd_lattice_desc l = body_desc_default<pbd_lattice_desc>();
     l.nx = l.ny = l.nz = 2;
     l.spacing = 0.1f;
-    l.mass = d.mass;
-    l.radius = d.radius;
-    l.compliance = d.link_compliance;
-    l.friction = d.friction, l.restitution = d.restitution, l.damping = d.damping;
     return l;
 }
 
@@ -394,21 +402,12 @@ pbd_body pbd_body_add_lattice(pbd_world* w, const pbd_lattice_desc* desc) {
         const Vec3 hi = lo + Vec3{float(d.nx - 1), float(d.ny - 1), float(d.nz - 1)} * d.spacing;
         BodySettings s;
         s.cage = cage::lattice(lo, hi, d.spacing);
-        s.mass = d.mass;
-        common_body(s, d.name, d.radius, d.compliance, d.velocity, d.friction, d.restitution, d.damping, fn);
+        common_body(s, d, fn);
         return add_body(c, s);
     });
 }
 
-pbd_particles_desc pbd_particles_desc_default(void) {
-    const BodySettings d;
-    pbd_particles_desc p{};
-    p.mass = d.mass;
-    p.radius = d.radius;
-    p.compliance = d.link_compliance;
-    p.friction = d.friction, p.restitution = d.restitution, p.damping = d.damping;
-    return p;
-}
+pbd_particles_desc pbd_particles_desc_default(void) { return body_desc_default<pbd_particles_desc>(); }
 
 pbd_body pbd_body_add_particles(pbd_world* w, const pbd_particles_desc* desc) {
     return guarded("pbd_body_add_particles", pbd_body(0), [&] {
@@ -424,20 +423,16 @@ pbd_body pbd_body_add_particles(pbd_world* w, const pbd_particles_desc* desc) {
         if (d.masses) s.cage.masses.assign(d.masses, d.masses + d.particle_count);
         for (uint32_t k = 0; k < d.link_count; ++k) s.cage.links.push_back({d.links[2 * k], d.links[2 * k + 1]});
         s.fixed.assign(d.fixed, d.fixed + d.fixed_count);
-        s.mass = d.mass;
-        common_body(s, d.name, d.radius, d.compliance, d.velocity, d.friction, d.restitution, d.damping, fn);
+        common_body(s, d, fn);
         return add_body(c, s);
     });
 }
 
 pbd_mesh_cage_desc pbd_mesh_cage_desc_default(void) {
-    const BodySettings d;
-    pbd_mesh_cage_desc m{};
+    pbd_mesh_cage_desc m = body_desc_default<pbd_mesh_cage_desc>();
     m.spacing = 0.05f;
     m.cover = 1;
     m.skin = 1;
-    m.mass = d.mass, m.radius = d.radius, m.compliance = d.link_compliance;
-    m.friction = d.friction, m.restitution = d.restitution, m.damping = d.damping;
     return m;
 }
 
@@ -456,8 +451,7 @@ pbd_body pbd_body_add_mesh_cage(pbd_world* w, const pbd_mesh_cage_desc* desc) {
         compute_normals(m);
         BodySettings s;
         s.cage = cage::from_mesh(m, d.spacing, 26, false, d.cover != 0).cage;
-        s.mass = d.mass;
-        common_body(s, d.name, d.radius, d.compliance, d.velocity, d.friction, d.restitution, d.damping, fn);
+        common_body(s, d, fn);
         // The skin binds before the body joins, so a bad mesh leaves the world as it was.
         std::optional<Skin> skin;
         if (d.skin) {
