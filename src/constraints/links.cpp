@@ -1,7 +1,9 @@
 #include "constraints/links.h"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
+#include <limits>
 
 #include "core/p4_simd.h"
 
@@ -569,37 +571,229 @@ void runs_first(const std::uint32_t* a, const std::uint32_t* b, std::size_t begi
     });
 }
 
+namespace {
+
+// Inside its calm range [calm_lo, calm_hi] of lengths a link neither flows nor snaps: the
+// bounds lie a relative 1e-5 inside the exact tests of flow_one, far wider than those tests'
+// float rounding (a few 1e-7); an infinite yield or break strain leaves that side open. In
+// double, the same operations as the vector path's, so both give the same bounds.
+constexpr double kCalmMargin = 1e-5;
+void set_calm(LinkArrays& l, std::size_t k) {
+    const double d = l.rest[k], r0 = l.rest0[k], y = l.yield[k], brk = l.break_at[k];
+    const double inf = std::numeric_limits<double>::infinity();
+    const double flow_hi = std::isinf(y) ? inf : d * (1 + y) * (1 - kCalmMargin);
+    const double snap_hi = std::isinf(brk) ? inf : r0 * (1 + brk) * (1 - kCalmMargin);
+    const double hi = std::min(flow_hi, snap_hi);
+    const double lo = std::isinf(y) ? -inf : d * (1 - y) + kCalmMargin * d;
+    // NaN bounds (a corrupt link) leave no calm range: every length takes the exact path.
+    l.calm_hi[k] = float(std::isnan(hi) ? -inf : hi);
+    l.calm_lo[k] = float(std::isnan(lo) ? inf : lo);
+}
+
+// The plastic flow of link k at length len: the formula, and the only scalar copy of it.
+inline void flow_one(LinkArrays& l, std::size_t k, float len, std::vector<std::uint32_t>& broken) {
+    const float rest0 = l.rest0[k];
+    if (len - rest0 > l.break_at[k] * rest0) {
+        broken.push_back(std::uint32_t(k));
+        return;
+    }
+    const float d = l.rest[k];
+    const float strain = (len - d) / d;
+    const float y = l.yield[k];
+    if (!(std::fabs(strain) > y)) return;
+    // The rest length at which the elastic strain is exactly the yield strain.
+    const float target = len / (1 + (strain > 0 ? y : -y));
+    float next = target + (d - target) * l.creep_keep[k];
+    const float lo = rest0 * (1 - l.max_plastic[k]), hi = rest0 * (1 + l.max_plastic[k]);
+    l.rest[k] = std::clamp(next, lo, hi);
+    set_calm(l, k);
+}
+
+// A link's length as the formula measures it: double differences rounded to float.
+inline float length_of(const P4& p, const P4& q) {
+    const float dx = float(p.x - q.x), dy = float(p.y - q.y), dz = float(p.z - q.z);
+    return std::sqrt(dx * dx + dy * dy + dz * dz);
+}
+
+void plastic_scalar(const P4* x, LinkArrays& l, std::size_t begin, std::size_t end, std::vector<std::uint32_t>& broken) {
+    for (std::size_t k = begin; k < end; ++k) {
+        const float len = length_of(x[l.a[k]], x[l.b[k]]);
+        // Inside the calm range nothing changes (nor for a NaN length, either way).
+        if (len > l.calm_hi[k] || len < l.calm_lo[k]) flow_one(l, k, len, broken);
+    }
+}
+
+#ifdef PBDEFORM_LINKS_X86
+// GCC 12 reports the undefined upper halves inside its own AVX-512 intrinsics (bug 105593).
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wuninitialized"
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+// The eight links' vectors a - b as float records x y z 0 (links 0-3 in r0, 4-7 in r1) from
+// the double positions, each difference rounded to float as length_of does (the w lanes, an
+// inverse mass in the low half of a double, masked off).
+PBDEFORM_AVX512 inline __m256 exact_pair(const P4* x, std::uint32_t a, std::uint32_t b, std::uint32_t a1, std::uint32_t b1) {
+    const __m512d pa = _mm512_insertf64x4(_mm512_castpd256_pd512(_mm256_load_pd(&x[a].x)), _mm256_load_pd(&x[a1].x), 1);
+    const __m512d pb = _mm512_insertf64x4(_mm512_castpd256_pd512(_mm256_load_pd(&x[b].x)), _mm256_load_pd(&x[b1].x), 1);
+    return _mm512_cvtpd_ps(_mm512_maskz_sub_pd(0x77, pa, pb));
+}
+
+// The eight lengths, summed as length_of sums them: (x^2 + y^2) + (z^2 + 0).
+PBDEFORM_AVX512 inline __m256 lengths8(__m512 r0, __m512 r1) {
+    const __m512i pick_x = _mm512_setr_epi32(0, 4, 8, 12, 16, 20, 24, 28, 0, 0, 0, 0, 0, 0, 0, 0);
+    const __m512 s0 = _mm512_mul_ps(r0, r0), s1 = _mm512_mul_ps(r1, r1);
+    const __m512 t0 = _mm512_add_ps(s0, _mm512_permute_ps(s0, 0xB1)), t1 = _mm512_add_ps(s1, _mm512_permute_ps(s1, 0xB1));
+    const __m512 u0 = _mm512_add_ps(t0, _mm512_permute_ps(t0, 0x4E)), u1 = _mm512_add_ps(t1, _mm512_permute_ps(t1, 0x4E));
+    return _mm256_sqrt_ps(_mm512_castps512_ps256(_mm512_permutex2var_ps(u0, pick_x, u1)));
+}
+
+// flow_one on the lanes of `lanes` of links k..k+7, 8 at once: the same IEEE operations lane
+// by lane, so the same bits; the snapped ones appended in order. A run block's ends are
+// a0 + i and b0 + i (contiguous records); a gathered block's ia[k + i] and ib[k + i].
+PBDEFORM_AVX512 void flow8(const P4* x, LinkArrays& l, std::size_t k, std::uint32_t a0, std::uint32_t b0, bool run,
+                           __mmask8 lanes, std::vector<std::uint32_t>& broken) {
+    __m256 v[4];
+    if (run) {
+        const double *pa = &x[a0].x, *pb = &x[b0].x;
+        for (int j = 0; j < 4; ++j)
+            v[j] = _mm512_cvtpd_ps(_mm512_maskz_sub_pd(0x77, _mm512_loadu_pd(pa + 8 * j), _mm512_loadu_pd(pb + 8 * j)));
+    } else {
+        const std::uint32_t *ia = l.a.data() + k, *ib = l.b.data() + k;
+        for (int j = 0; j < 4; ++j) v[j] = exact_pair(x, ia[2 * j], ib[2 * j], ia[2 * j + 1], ib[2 * j + 1]);
+    }
+    const __m256 len = lengths8(_mm512_insertf32x8(_mm512_castps256_ps512(v[0]), v[1], 1),
+                                _mm512_insertf32x8(_mm512_castps256_ps512(v[2]), v[3], 1));
+    const __m256 rest0 = _mm256_maskz_loadu_ps(lanes, l.rest0.data() + k);
+    const __mmask8 snap = _mm256_mask_cmp_ps_mask(
+        lanes, _mm256_sub_ps(len, rest0), _mm256_mul_ps(_mm256_maskz_loadu_ps(lanes, l.break_at.data() + k), rest0), _CMP_GT_OQ);
+    for (unsigned m = snap; m != 0; m &= m - 1) broken.push_back(std::uint32_t(k + std::size_t(std::countr_zero(m))));
+    const __mmask8 live = lanes & __mmask8(~snap);
+    const __m256 d = _mm256_maskz_loadu_ps(live, l.rest.data() + k), y = _mm256_maskz_loadu_ps(live, l.yield.data() + k);
+    const __m256 strain = _mm256_div_ps(_mm256_sub_ps(len, d), d);
+    const __m256 sign = _mm256_set1_ps(-0.0f), one = _mm256_set1_ps(1.0f);
+    const __mmask8 flow = _mm256_mask_cmp_ps_mask(live, _mm256_andnot_ps(sign, strain), y, _CMP_GT_OQ);
+    if (flow == 0) return;
+    const __mmask8 stretched = _mm256_cmp_ps_mask(strain, _mm256_setzero_ps(), _CMP_GT_OQ);
+    const __m256 target = _mm256_div_ps(len, _mm256_add_ps(one, _mm256_mask_blend_ps(stretched, _mm256_xor_ps(y, sign), y)));
+    const __m256 next = _mm256_add_ps(target, _mm256_mul_ps(_mm256_sub_ps(d, target), _mm256_maskz_loadu_ps(flow, l.creep_keep.data() + k)));
+    const __m256 maxp = _mm256_maskz_loadu_ps(flow, l.max_plastic.data() + k);
+    const __m256 lo = _mm256_mul_ps(rest0, _mm256_sub_ps(one, maxp)), hi = _mm256_mul_ps(rest0, _mm256_add_ps(one, maxp));
+    // std::clamp: v < lo ? lo : (hi < v ? hi : v).
+    const __m256 upper = _mm256_mask_blend_ps(_mm256_cmp_ps_mask(hi, next, _CMP_LT_OQ), next, hi);
+    const __m256 rest = _mm256_mask_blend_ps(_mm256_cmp_ps_mask(next, lo, _CMP_LT_OQ), upper, lo);
+    _mm256_mask_storeu_ps(l.rest.data() + k, flow, rest);
+    // The new calm ranges: set_calm's double operations (finite yields here: they flowed).
+    const __m512d dd = _mm512_cvtps_pd(rest), yd = _mm512_cvtps_pd(y), r0d = _mm512_cvtps_pd(rest0);
+    const __m512d brkd = _mm512_cvtps_pd(_mm256_maskz_loadu_ps(flow, l.break_at.data() + k));
+    const __m512d one_d = _mm512_set1_pd(1.0), keep = _mm512_set1_pd(1 - kCalmMargin), margin = _mm512_set1_pd(kCalmMargin);
+    const __m512d flow_hi = _mm512_mul_pd(_mm512_mul_pd(dd, _mm512_add_pd(one_d, yd)), keep);
+    const __m512d snap_hi = _mm512_mul_pd(_mm512_mul_pd(r0d, _mm512_add_pd(one_d, brkd)), keep);
+    // std::min(flow_hi, snap_hi): snap_hi < flow_hi ? snap_hi : flow_hi.
+    const __m512d hi_d = _mm512_mask_blend_pd(_mm512_cmp_pd_mask(snap_hi, flow_hi, _CMP_LT_OQ), flow_hi, snap_hi);
+    const __m512d lo_d = _mm512_add_pd(_mm512_mul_pd(dd, _mm512_sub_pd(one_d, yd)), _mm512_mul_pd(margin, dd));
+    _mm256_mask_storeu_ps(l.calm_hi.data() + k, flow, _mm512_cvtpd_ps(hi_d));
+    _mm256_mask_storeu_ps(l.calm_lo.data() + k, flow, _mm512_cvtpd_ps(lo_d));
+}
+
+// The scan: lengths from the float frame (base, positions relative to each body's origin),
+// widened by `slack` (what that frame's rounding can move a length), against the calm
+// ranges; a block with a link outside takes flow8 on those links from the double positions.
+PBDEFORM_AVX512 void plastic_avx512(const P4* x, const F4* frame, float slack, LinkArrays& l, const LinkSpan& span,
+                                    std::vector<std::uint32_t>& broken) {
+    const std::uint32_t *ia = l.a.data(), *ib = l.b.data();
+    const __mmask16 xyz = 0x7777;
+    const __m256 vslack = _mm256_set1_ps(slack);
+    const auto scan = [&](std::size_t k, const Records8& a, const Records8& b, __mmask8 lanes, std::uint32_t a0,
+                          std::uint32_t b0, bool run) PBDEFORM_AVX512 {
+        const __m256 len = lengths8(_mm512_maskz_sub_ps(xyz, a.r0, b.r0), _mm512_maskz_sub_ps(xyz, a.r1, b.r1));
+        const __m256 hi = _mm256_sub_ps(_mm256_maskz_loadu_ps(lanes, l.calm_hi.data() + k), vslack);
+        const __m256 lo = _mm256_add_ps(_mm256_maskz_loadu_ps(lanes, l.calm_lo.data() + k), vslack);
+        // Not inside [lo, hi] (a NaN length too): the exact path decides.
+        const __mmask8 out = (lanes & ~_mm256_cmp_ps_mask(len, hi, _CMP_LE_OQ)) | (lanes & _mm256_cmp_ps_mask(len, lo, _CMP_LT_OQ));
+        if (out != 0) flow8(x, l, k, a0, b0, run, out, broken);
+    };
+    const RunHead* head = span.heads;
+    Records8 a, b;
+    std::size_t k = span.begin;
+    for (; k + 8 <= span.sevens; k += 8, head += head != nullptr) {
+        const std::uint32_t a0 = head ? head->a : ia[k], b0 = head ? head->b : ib[k];
+        load_records(frame, &a0, true, a), load_records(frame, &b0, true, b);
+        scan(k, a, b, 0xFF, a0, b0, true);
+    }
+    for (; k < span.sevens; ++k) {
+        const float len = length_of(x[ia[k]], x[ib[k]]);
+        if (len > l.calm_hi[k] || len < l.calm_lo[k]) flow_one(l, k, len, broken);
+    }
+    // A block of 7 reads its eighth records too (link_span keeps them inside the array).
+    for (k = span.sevens; k + 7 <= span.sevens_end; k += 7, head += head != nullptr) {
+        const std::uint32_t a0 = head ? head->a : ia[k], b0 = head ? head->b : ib[k];
+        load_records(frame, &a0, true, a), load_records(frame, &b0, true, b);
+        scan(k, a, b, 0x7F, a0, b0, true);
+    }
+    for (k = span.sevens_end; k + 8 <= span.end; k += 8) {
+        load_records(frame, ia + k, false, a), load_records(frame, ib + k, false, b);
+        scan(k, a, b, 0xFF, 0, 0, false);
+    }
+    plastic_scalar(x, l, k, span.end, broken);
+    _mm256_zeroupper();
+}
+
+PBDEFORM_AVX512 float extent_avx512(const F4* f, std::size_t begin, std::size_t end) {
+    __m512 m = _mm512_setzero_ps();
+    std::size_t i = begin;
+    for (; i + 4 <= end; i += 4) m = _mm512_mask_max_ps(m, 0x7777, m, _mm512_abs_ps(_mm512_loadu_ps(&f[i].x)));
+    float r = _mm512_reduce_max_ps(m);
+    for (; i < end; ++i) r = std::max({r, std::fabs(f[i].x), std::fabs(f[i].y), std::fabs(f[i].z)});
+    _mm256_zeroupper();
+    return r;
+}
+#pragma GCC diagnostic pop
+#endif
+
+}  // namespace
+
 void prepare_links(const P4* x, LinkArrays& l, float inv_h2) {
     l.inv_denom.resize(l.size());
+    l.calm_lo.resize(l.size()), l.calm_hi.resize(l.size());
     for (std::size_t k = 0; k < l.size(); ++k) {
         // Two pinned ends have no mobility: a zero step.
         const float denom = x[l.a[k]].w + x[l.b[k]].w + l.compliance[k] * inv_h2;
         l.inv_denom[k] = denom > 0 ? 1.0f / denom : 0.0f;
+        set_calm(l, k);
     }
+}
+
+float enter_plastic_frame(const P4* x, const std::uint32_t* body_of, const P4* origin, F4* frame, std::size_t begin,
+                          std::size_t end, LinkKernel kernel) {
+    enter_link_frame(x, body_of, origin, frame, begin, end, kernel);
+    float r = 0;
+#ifdef PBDEFORM_LINKS_X86
+    if (std::min(kernel, kBest) == LinkKernel::avx512) r = extent_avx512(frame, begin, end);
+    else
+#endif
+        for (std::size_t i = begin; i < end; ++i) r = std::max({r, std::fabs(frame[i].x), std::fabs(frame[i].y), std::fabs(frame[i].z)});
+    // A coordinate in the frame is off by 2^-24 of its size, a frame difference by as much
+    // again, against the double difference rounded once: under 16 u R on a length (u = 2^-24,
+    // R the largest coordinate); 32 u R, and NaN or infinite coordinates leave no calm range.
+    return std::isfinite(r) ? 32 * 0x1p-24f * r : std::numeric_limits<float>::infinity();
+}
+
+void project_plasticity(const P4* x, const F4* frame, float slack, LinkArrays& l, const LinkSpan& span,
+                        std::vector<std::uint32_t>& broken, LinkKernel kernel) {
+#ifdef PBDEFORM_LINKS_X86
+    if (std::min(kernel, kBest) == LinkKernel::avx512) return plastic_avx512(x, frame, slack, l, span, broken);
+#endif
+    (void)kernel, (void)frame, (void)slack;
+    plastic_scalar(x, l, span.begin, span.end, broken);
+}
+
+void project_plasticity(const P4* x, const F4* frame, float slack, LinkArrays& l, const LinkSpan& span,
+                        std::vector<std::uint32_t>& broken) {
+    project_plasticity(x, frame, slack, l, span, broken, kBest);
 }
 
 void project_plasticity(const P4* x, LinkArrays& l, std::size_t begin, std::size_t end,
                         std::vector<std::uint32_t>& broken) {
-    for (std::size_t k = begin; k < end; ++k) {
-        const P4& p = x[l.a[k]];
-        const P4& q = x[l.b[k]];
-        const float dx = float(p.x - q.x), dy = float(p.y - q.y), dz = float(p.z - q.z);
-        const float len = std::sqrt(dx * dx + dy * dy + dz * dz);
-        const float rest0 = l.rest0[k];
-        if (len - rest0 > l.break_at[k] * rest0) {
-            broken.push_back(std::uint32_t(k));
-            continue;
-        }
-        const float d = l.rest[k];
-        const float strain = (len - d) / d;
-        const float y = l.yield[k];
-        if (!(std::fabs(strain) > y)) continue;
-        // The rest length at which the elastic strain is exactly the yield strain.
-        const float target = len / (1 + (strain > 0 ? y : -y));
-        float next = target + (d - target) * l.creep_keep[k];
-        const float lo = rest0 * (1 - l.max_plastic[k]), hi = rest0 * (1 + l.max_plastic[k]);
-        l.rest[k] = std::clamp(next, lo, hi);
-    }
+    plastic_scalar(x, l, begin, end, broken);
 }
 
 }  // namespace pbdeform::constraints

@@ -26,6 +26,11 @@ struct LinkArrays {
     std::vector<float> creep_keep;  // exp(-creep h) for this substep size; 0: instant flow
     std::vector<float> max_plastic; // bound of |rest / rest0 - 1|
     std::vector<float> break_at;    // strain against rest0 that snaps the link; +inf: never
+    // The lengths between which project_plasticity leaves a link alone (it neither flows nor
+    // snaps there), a margin inside the exact tests; derived by prepare_links from the fields
+    // above (not saved in snapshots). Why: the scan then reads two floats a link and tests 8
+    // links at once, and only the few links outside take the exact formula.
+    std::vector<float> calm_lo, calm_hi;
 
     std::size_t size() const { return a.size(); }
     // Copies link `from` into slot `to` (compaction after links snapped).
@@ -33,10 +38,12 @@ struct LinkArrays {
         a[to] = a[from], b[to] = b[from], rest[to] = rest[from], compliance[to] = compliance[from];
         lambda[to] = lambda[from], inv_denom[to] = inv_denom[from], rest0[to] = rest0[from], yield[to] = yield[from];
         creep_keep[to] = creep_keep[from], max_plastic[to] = max_plastic[from], break_at[to] = break_at[from];
+        calm_lo[to] = calm_lo[from], calm_hi[to] = calm_hi[from];
     }
     void resize(std::size_t n) {
         a.resize(n), b.resize(n), rest.resize(n), compliance.resize(n), lambda.resize(n), inv_denom.resize(n);
         rest0.resize(n), yield.resize(n), creep_keep.resize(n), max_plastic.resize(n), break_at.resize(n);
+        calm_lo.resize(n), calm_hi.resize(n);
     }
 };
 
@@ -83,13 +90,22 @@ void run_heads(const std::uint32_t* a, const std::uint32_t* b, const LinkSpan& s
 LinkSpan link_span(const std::uint32_t* a, const std::uint32_t* b, std::size_t begin, std::size_t end,
                    std::uint32_t seven_lo, std::uint32_t seven_hi);
 
-// Fills inv_denom for a substep whose 1 / h^2 is inv_h2 (after the links, their compliances
-// or the substep changed).
+// Fills inv_denom for a substep whose 1 / h^2 is inv_h2, and calm_lo / calm_hi (after the
+// links, their compliances, plastic settings or the substep changed).
 void prepare_links(const P4* x, LinkArrays& links, float inv_h2);
 
 // After a substep's projection: plastic flow of links [begin, end) from their lengths now.
-// Appends the index of every link past its break strain to `broken` (not yet removed).
+// Appends the index of every link past its break strain to `broken` (not yet removed), in
+// ascending order. Needs calm_lo / calm_hi (prepare_links). Only links whose length leaves
+// their calm range go through the formula; the others provably would not change, so the
+// result is the same bits as the formula applied to every link.
 void project_plasticity(const P4* x, LinkArrays& links, std::size_t begin, std::size_t end,
+                        std::vector<std::uint32_t>& broken);
+// The same over one colour's span as the layout made it (link_span), its lengths screened
+// in float on `frame` (enter_plastic_frame of the same positions, `slack` what it returned):
+// the run blocks then read 16-byte records in rows, 8 links at once. Why: the scan over the
+// double positions cost 0.8 ns a link, half the elastic step.
+void project_plasticity(const P4* x, const F4* frame, float slack, LinkArrays& links, const LinkSpan& span,
                         std::vector<std::uint32_t>& broken);
 
 // The sweep's frame. Links are projected in float on F4 records: `base`, each particle's
@@ -135,5 +151,11 @@ void project_links(const F4* base, F4* delta, LinkArrays& links, float inv_h2, c
 void enter_link_frame(const P4* x, const std::uint32_t* body_of, const P4* origin, F4* base, std::size_t begin,
                       std::size_t end, LinkKernel kernel);
 void leave_link_frame(P4* x, F4* delta, std::size_t begin, std::size_t end, LinkKernel kernel);
+void project_plasticity(const P4* x, const F4* frame, float slack, LinkArrays& links, const LinkSpan& span,
+                        std::vector<std::uint32_t>& broken, LinkKernel kernel);
+// enter_link_frame of particles [begin, end) into `frame` for project_plasticity, and the
+// slack to give it: the most that frame's rounding moves a link's length from the formula's.
+float enter_plastic_frame(const P4* x, const std::uint32_t* body_of, const P4* origin, F4* frame, std::size_t begin,
+                          std::size_t end, LinkKernel kernel = LinkKernel::avx512);
 
 }  // namespace pbdeform::constraints

@@ -734,7 +734,14 @@ void World::State::run_stage(const core::Stage& stage, std::size_t piece, std::s
             creep_h = h;
         }
         broken_scratch.clear();
-        constraints::project_plasticity(x.data(), links, 0, links.size(), broken_scratch);
+        // The lengths screened in the link frame (free until the next sweep enters it again),
+        // segment by segment in index order (the snapped slots ascending), as the sweep's spans.
+        const float slack = constraints::enter_plastic_frame(x.data(), body_of.data(), body_origin.data(), link_base(), 0, n);
+        for (std::size_t g = 0; g + 1 < segment_begin.size(); ++g)
+            constraints::project_plasticity(x.data(), link_base(), slack, links,
+                                            {segment_begin[g], segment_tail[g], segment_sevens[g], segment_begin[g + 1],
+                                             run_heads.data() + segment_heads[g]},
+                                            broken_scratch);
         if (!broken_scratch.empty()) remove_links(t_start + double(h));
         break;
     }
@@ -1113,6 +1120,7 @@ void World::set_link_yield(BodyId id, float yield) {
         s_->links.max_plastic[slot] = yield > 0 ? b.settings.plastic.max : 0.0f;
     }
     s_->any_plasticity = s_->any_plasticity || yield > 0;
+    s_->links_prepared_h = -1;  // the links' calm ranges follow the yield
 }
 
 void World::set_kinematic_target(ColliderId id, Vec3 position, Quat rotation, float dt) {
