@@ -1,6 +1,6 @@
-// Material costs. NeoHookean: a free-floating block of n^3 cells (5 tets each, 5 cm cells,
-// E = 1 MPa, nu = 0.45, gravity off, squashed 10% so every tet works), 10 substeps per 60 Hz
-// step: tets projected per millisecond of the constraint sweep. Links: a 24^3 lattice cube
+// Material costs. NeoHookeanTets / VolumeTets: a free-floating block of n^3 cells (5 tets each,
+// 5 cm cells, E = 1 MPa, nu = 0.45 or volume compliance 1e-7, gravity off, squashed 10% so every
+// tet works), 10 substeps per 60 Hz step, no links: ns per tet projection. Links: a 24^3 lattice cube
 // with 26-neighbour links resting on the ground, elastic against plastic (yield 2%), ns per
 // link per substep of the whole step: the difference is the cost of plasticity.
 // PlasticHit: bench_peers' cube-24 hit (24^3 particles of 1 g on a 0.1 m lattice, 26-neighbour
@@ -22,8 +22,13 @@ using namespace pbdeform;
 
 namespace {
 
-void BM_NeoHookeanTets(benchmark::State& state) {
-    const int n = int(state.range(0));
+double thread_cpu_seconds() {
+    timespec t{};
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+    return double(t.tv_sec) + 1e-9 * double(t.tv_nsec);
+}
+
+World tet_block(int n, TetMaterial::Model model) {
     const float s = 0.05f, side = s * float(n);
     World w({.substeps = 10, .gravity = {0, 0, 0}});
     BodySettings b;
@@ -31,26 +36,43 @@ void BM_NeoHookeanTets(benchmark::State& state) {
     b.cage = cage::lattice({0, 0, 0}, {side, side, side}, s, 0);
     b.cage.tets = cage::lattice_tets(b.cage.lattice_dims);
     b.mass = 1200 * side * side * side;
-    b.tets.model = TetMaterial::Model::neo_hookean;
+    b.tets.model = model;
     b.tets.youngs_modulus = 1e6f;
     b.tets.poisson = 0.45f;
+    b.tets.compliance = 1e-7f;
     b.damping = 1;
     auto id = w.add_body(b);
     for (std::uint32_t i = 0; i < w.particle_count(id); ++i) {
         const Vec3 p = w.position(id, i);
         w.set_position(id, i, {p.x, p.y * 0.9f, p.z});
     }
-    double constraints_ms = 0;
+    return w;
+}
+
+// Counters: ns per tet projection of the constraint phase (ns_per_tet) and of the whole step
+// (step_ns_per_tet, wall; step_cpu_ns_per_tet, this thread's CPU time).
+void tet_counters(benchmark::State& state, TetMaterial::Model model) {
+    World w = tet_block(int(state.range(0)), model);
+    double constraints_ms = 0, step_s = 0, cpu_s = 0;
     for (auto _ : state) {
+        const double c0 = thread_cpu_seconds();
+        const auto t0 = std::chrono::steady_clock::now();
         w.step(1.0f / 60);
+        step_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        cpu_s += thread_cpu_seconds() - c0;
         constraints_ms += w.last_step_timings().constraints_ms;
     }
     const double projected = double(w.tet_count()) * 10 * double(state.iterations());
     state.counters["tets"] = double(w.tet_count());
-    state.counters["tets_per_ms"] = projected / constraints_ms;
     state.counters["ns_per_tet"] = constraints_ms * 1e6 / projected;
+    state.counters["step_ns_per_tet"] = step_s * 1e9 / projected;
+    state.counters["step_cpu_ns_per_tet"] = cpu_s * 1e9 / projected;
 }
-BENCHMARK(BM_NeoHookeanTets)->Arg(10)->Arg(20)->Unit(benchmark::kMillisecond);
+
+void BM_NeoHookeanTets(benchmark::State& state) { tet_counters(state, TetMaterial::Model::neo_hookean); }
+BENCHMARK(BM_NeoHookeanTets)->Arg(10)->Arg(16)->Arg(20)->Unit(benchmark::kMillisecond);
+void BM_VolumeTets(benchmark::State& state) { tet_counters(state, TetMaterial::Model::volume); }
+BENCHMARK(BM_VolumeTets)->Arg(16)->Unit(benchmark::kMillisecond);
 
 void BM_Links(benchmark::State& state) {
     const bool plastic = state.range(0) != 0;
@@ -74,12 +96,6 @@ void BM_Links(benchmark::State& state) {
     state.counters["ns_per_link_substep"] = ms * 1e6 / (double(w.link_count()) * 10 * double(state.iterations()));
 }
 BENCHMARK(BM_Links)->Arg(0)->Arg(1)->ArgName("plastic")->Unit(benchmark::kMillisecond);
-
-double thread_cpu_seconds() {
-    timespec t{};
-    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
-    return double(t.tv_sec) + 1e-9 * double(t.tv_nsec);
-}
 
 struct HitRun {
     World w{{.substeps = 10}};

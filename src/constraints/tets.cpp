@@ -1,5 +1,7 @@
 #include "constraints/tets.h"
 
+#include "core/p4_simd.h"
+
 #include <algorithm>
 #include <bit>
 #include <cmath>
@@ -150,7 +152,9 @@ double tet_volume(const P4* x, std::uint32_t a, std::uint32_t b, std::uint32_t c
     return dot(sub(x[b], x[a]), cross(sub(x[c], x[a]), sub(x[d], x[a]))) / 6;
 }
 
-void project_tet_volume(P4* x, TetArrays& t, double inv_h2, std::size_t begin, std::size_t end, bool with_lambda) {
+namespace {
+
+void volume_scalar(P4* x, TetArrays& t, double inv_h2, std::size_t begin, std::size_t end, bool with_lambda) {
     for (std::size_t k = begin; k < end; ++k) {
         P4 *p[4] = {&x[t.i0[k]], &x[t.i1[k]], &x[t.i2[k]], &x[t.i3[k]]};
         const D3 d1 = sub(*p[1], *p[0]), d2 = sub(*p[2], *p[0]), d3 = sub(*p[3], *p[0]);
@@ -170,7 +174,7 @@ void project_tet_volume(P4* x, TetArrays& t, double inv_h2, std::size_t begin, s
     }
 }
 
-void project_tet_neo_hookean(P4* x, TetArrays& t, double inv_h2, std::size_t begin, std::size_t end, bool with_lambda) {
+void neo_hookean_scalar(P4* x, TetArrays& t, double inv_h2, std::size_t begin, std::size_t end, bool with_lambda) {
     for (std::size_t k = begin; k < end; ++k) {
         P4 *p[4] = {&x[t.i0[k]], &x[t.i1[k]], &x[t.i2[k]], &x[t.i3[k]]};
         const double w[4] = {p[0]->w, p[1]->w, p[2]->w, p[3]->w};
@@ -211,6 +215,201 @@ void project_tet_neo_hookean(P4* x, TetArrays& t, double inv_h2, std::size_t beg
             add(*p[i], step, w[i]);
         }
     }
+}
+
+#ifdef PBDEFORM_P4_SIMD
+// The AVX-512 kernels: 8 tets of one colour at once (they share no particle), each lane doing
+// the scalar kernel's IEEE double operations in the same order (no fused multiply-add: the
+// build has -ffp-contract=off), so they give the scalar bits and the result does not depend
+// on how a colour is cut between threads or blocks.
+#define PBDEFORM_TET512 __attribute__((target("avx512f,avx512vl,avx512dq")))
+// GCC 12 reports the undefined upper halves inside its own AVX-512 intrinsics (bug 105593).
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wuninitialized"
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+
+struct V3 {
+    __m512d x, y, z;
+};
+PBDEFORM_TET512 inline V3 vadd(V3 a, V3 b) { return {_mm512_add_pd(a.x, b.x), _mm512_add_pd(a.y, b.y), _mm512_add_pd(a.z, b.z)}; }
+PBDEFORM_TET512 inline V3 vsub(V3 a, V3 b) { return {_mm512_sub_pd(a.x, b.x), _mm512_sub_pd(a.y, b.y), _mm512_sub_pd(a.z, b.z)}; }
+PBDEFORM_TET512 inline V3 vmul(V3 a, __m512d s) { return {_mm512_mul_pd(a.x, s), _mm512_mul_pd(a.y, s), _mm512_mul_pd(a.z, s)}; }
+PBDEFORM_TET512 inline __m512d vdot(V3 a, V3 b) {
+    return _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(a.x, b.x), _mm512_mul_pd(a.y, b.y)), _mm512_mul_pd(a.z, b.z));
+}
+PBDEFORM_TET512 inline V3 vcross(V3 a, V3 b) {
+    return {_mm512_sub_pd(_mm512_mul_pd(a.y, b.z), _mm512_mul_pd(a.z, b.y)), _mm512_sub_pd(_mm512_mul_pd(a.z, b.x), _mm512_mul_pd(a.x, b.z)),
+            _mm512_sub_pd(_mm512_mul_pd(a.x, b.y), _mm512_mul_pd(a.y, b.x))};
+}
+
+// The 8 records x[idx[0..7]] in lanes: positions, and the inverse masses as doubles.
+struct Corner8 {
+    simd::Rows8 r;
+    V3 p;
+    __m512d w;
+};
+PBDEFORM_TET512 inline void load_corner(const P4* x, const std::uint32_t* idx, Corner8& c) {
+    __m512d a[4];
+    for (int j = 0; j < 4; ++j)
+        a[j] = _mm512_insertf64x4(_mm512_castpd256_pd512(_mm256_load_pd(&x[idx[2 * j]].x)), _mm256_load_pd(&x[idx[2 * j + 1]].x), 1);
+    simd::rows_from_pairs(a[0], a[1], a[2], a[3], _mm512_setr_epi64(0, 4, 1, 5, 8, 12, 9, 13),
+                          _mm512_setr_epi64(2, 6, 3, 7, 10, 14, 11, 15), c.r);
+    c.p = {c.r.x, c.r.y, c.r.z};
+    // The inverse mass is the float in the low half of each w double.
+    c.w = _mm512_cvtps_pd(_mm256_castsi256_ps(_mm512_cvtepi64_epi32(_mm512_castpd_si512(c.r.w))));
+}
+// Lanes of `on`: p += step * w; the others' records are stored back as they were.
+PBDEFORM_TET512 inline void store_corner(P4* x, const std::uint32_t* idx, Corner8& c, V3 step, __mmask8 on) {
+    c.r.x = _mm512_mask_add_pd(c.r.x, on, c.r.x, _mm512_mul_pd(step.x, c.w));
+    c.r.y = _mm512_mask_add_pd(c.r.y, on, c.r.y, _mm512_mul_pd(step.y, c.w));
+    c.r.z = _mm512_mask_add_pd(c.r.z, on, c.r.z, _mm512_mul_pd(step.z, c.w));
+    // store8_run's transpose, each pair register's halves to their records.
+    const __m512i first = _mm512_setr_epi64(0, 2, 8, 10, 1, 3, 9, 11), second = _mm512_setr_epi64(4, 6, 12, 14, 5, 7, 13, 15);
+    const __m512d t0 = _mm512_permutex2var_pd(c.r.x, first, c.r.z), t2 = _mm512_permutex2var_pd(c.r.x, second, c.r.z);
+    const __m512d t1 = _mm512_permutex2var_pd(c.r.y, first, c.r.w), t3 = _mm512_permutex2var_pd(c.r.y, second, c.r.w);
+    const __m512d pair[4] = {_mm512_unpacklo_pd(t0, t1), _mm512_unpackhi_pd(t0, t1), _mm512_unpacklo_pd(t2, t3),
+                             _mm512_unpackhi_pd(t2, t3)};
+    for (int j = 0; j < 4; ++j) {
+        if ((on >> (2 * j)) & 1) _mm256_store_pd(&x[idx[2 * j]].x, _mm512_castpd512_pd256(pair[j]));
+        if ((on >> (2 * j + 1)) & 1) _mm256_store_pd(&x[idx[2 * j + 1]].x, _mm512_extractf64x4_pd(pair[j], 1));
+    }
+}
+
+// Eight tets' rest inverses, entry j of each in lanes.
+PBDEFORM_TET512 inline void load_dm(const Mat3d* m, __m512d e[9]) {
+    const __m256i rows = _mm256_setr_epi32(0, 9, 18, 27, 36, 45, 54, 63);
+    const double* base = m->data();
+    for (int j = 0; j < 9; ++j) e[j] = _mm512_i32gather_pd(rows, base + j, 8);
+}
+
+PBDEFORM_TET512 inline __m512d load_f(const float* f) { return _mm512_cvtps_pd(_mm256_loadu_ps(f)); }
+
+// gradients(): g[j + 1] = p0 m[3j] + p1 m[3j + 1] + p2 m[3j + 2], g[0] = -(g1 + g2 + g3).
+PBDEFORM_TET512 inline void vgradients(const V3 p[3], const __m512d m[9], V3 g[4]) {
+    for (int j = 0; j < 3; ++j) g[j + 1] = vadd(vadd(vmul(p[0], m[3 * j]), vmul(p[1], m[3 * j + 1])), vmul(p[2], m[3 * j + 2]));
+    g[0] = vmul(vadd(vadd(g[1], g[2]), g[3]), _mm512_set1_pd(-1.0));
+}
+
+template <bool kLambda>
+PBDEFORM_TET512 void neo_hookean_avx512(P4* x, TetArrays& t, double inv_h2, std::size_t begin, std::size_t end) {
+    const __m512d vinv_h2 = _mm512_set1_pd(inv_h2), zero = _mm512_setzero_pd(), one = _mm512_set1_pd(1.0);
+    std::size_t k = begin;
+    for (; k + 8 <= end; k += 8) {
+        Corner8 c[4];
+        load_corner(x, t.i0.data() + k, c[0]), load_corner(x, t.i1.data() + k, c[1]);
+        load_corner(x, t.i2.data() + k, c[2]), load_corner(x, t.i3.data() + k, c[3]);
+        __m512d m[9];
+        load_dm(t.dm_inv.data() + k, m);
+        const V3 d1 = vsub(c[1].p, c[0].p), d2 = vsub(c[2].p, c[0].p), d3 = vsub(c[3].p, c[0].p);
+        V3 f[3];
+        for (int col = 0; col < 3; ++col) {
+            const __m512d a = m[col], b = m[3 + col], e = m[6 + col];
+            f[col] = {_mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(d1.x, a), _mm512_mul_pd(d2.x, b)), _mm512_mul_pd(d3.x, e)),
+                      _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(d1.y, a), _mm512_mul_pd(d2.y, b)), _mm512_mul_pd(d3.y, e)),
+                      _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(d1.z, a), _mm512_mul_pd(d2.z, b)), _mm512_mul_pd(d3.z, e))};
+        }
+        const __m512d cd = _mm512_sqrt_pd(_mm512_add_pd(_mm512_add_pd(vdot(f[0], f[0]), vdot(f[1], f[1])), vdot(f[2], f[2])));
+        const __m512d inv_cd = _mm512_maskz_div_pd(_mm512_cmp_pd_mask(cd, _mm512_set1_pd(1e-12), _CMP_GT_OQ), one, cd);
+        const V3 pd[3] = {vmul(f[0], inv_cd), vmul(f[1], inv_cd), vmul(f[2], inv_cd)};
+        const V3 ph[3] = {vcross(f[1], f[2]), vcross(f[2], f[0]), vcross(f[0], f[1])};
+        const __m512d ch = _mm512_sub_pd(vdot(f[0], ph[0]), load_f(t.gamma.data() + k));
+        V3 gd[4], gh[4];
+        vgradients(pd, m, gd);
+        vgradients(ph, m, gh);
+        const __m512d ad = _mm512_mul_pd(load_f(t.alpha.data() + k), vinv_h2), ah = _mm512_mul_pd(load_f(t.alpha_h.data() + k), vinv_h2);
+        __m512d a00 = ad, a11 = ah, a01 = zero;
+        for (int i = 0; i < 4; ++i) {
+            a00 = _mm512_add_pd(a00, _mm512_mul_pd(c[i].w, vdot(gd[i], gd[i])));
+            a11 = _mm512_add_pd(a11, _mm512_mul_pd(c[i].w, vdot(gh[i], gh[i])));
+            a01 = _mm512_add_pd(a01, _mm512_mul_pd(c[i].w, vdot(gd[i], gh[i])));
+        }
+        const __m512d sign = _mm512_set1_pd(-0.0);
+        __m512d b0 = _mm512_xor_pd(cd, sign), b1 = _mm512_xor_pd(ch, sign);
+        if constexpr (kLambda) {
+            b0 = _mm512_sub_pd(b0, _mm512_mul_pd(ad, load_f(t.lambda.data() + k)));
+            b1 = _mm512_sub_pd(b1, _mm512_mul_pd(ah, load_f(t.lambda_h.data() + k)));
+        }
+        const __m512d det = _mm512_sub_pd(_mm512_mul_pd(a00, a11), _mm512_mul_pd(a01, a01));
+        const __mmask8 on = _mm512_cmp_pd_mask(det, _mm512_set1_pd(1e-300), _CMP_GT_OQ);
+        if (on == 0) continue;
+        const __m512d dd = _mm512_div_pd(_mm512_sub_pd(_mm512_mul_pd(b0, a11), _mm512_mul_pd(a01, b1)), det);
+        const __m512d dh = _mm512_div_pd(_mm512_sub_pd(_mm512_mul_pd(a00, b1), _mm512_mul_pd(a01, b0)), det);
+        if constexpr (kLambda) {
+            _mm256_mask_storeu_ps(t.lambda.data() + k, on, _mm256_add_ps(_mm256_loadu_ps(t.lambda.data() + k), _mm512_cvtpd_ps(dd)));
+            _mm256_mask_storeu_ps(t.lambda_h.data() + k, on, _mm256_add_ps(_mm256_loadu_ps(t.lambda_h.data() + k), _mm512_cvtpd_ps(dh)));
+        }
+        const std::uint32_t* idx[4] = {t.i0.data() + k, t.i1.data() + k, t.i2.data() + k, t.i3.data() + k};
+        for (int i = 0; i < 4; ++i) store_corner(x, idx[i], c[i], vadd(vmul(gd[i], dd), vmul(gh[i], dh)), on);
+    }
+    neo_hookean_scalar(x, t, inv_h2, k, end, kLambda);
+    _mm256_zeroupper();
+}
+
+template <bool kLambda>
+PBDEFORM_TET512 void volume_avx512(P4* x, TetArrays& t, double inv_h2, std::size_t begin, std::size_t end) {
+    const __m512d vinv_h2 = _mm512_set1_pd(inv_h2), six = _mm512_set1_pd(6.0);
+    std::size_t k = begin;
+    for (; k + 8 <= end; k += 8) {
+        Corner8 c[4];
+        load_corner(x, t.i0.data() + k, c[0]), load_corner(x, t.i1.data() + k, c[1]);
+        load_corner(x, t.i2.data() + k, c[2]), load_corner(x, t.i3.data() + k, c[3]);
+        const V3 d1 = vsub(c[1].p, c[0].p), d2 = vsub(c[2].p, c[0].p), d3 = vsub(c[3].p, c[0].p);
+        V3 g[4];
+        g[1] = vcross(d2, d3), g[2] = vcross(d3, d1), g[3] = vcross(d1, d2);
+        g[0] = vmul(vadd(vadd(g[1], g[2]), g[3]), _mm512_set1_pd(-1.0));
+        const __m512d cc = _mm512_sub_pd(vdot(d1, g[1]), _mm512_mul_pd(six, _mm512_loadu_pd(t.v0.data() + k)));
+        const __m512d at = _mm512_mul_pd(load_f(t.alpha.data() + k), vinv_h2);
+        __m512d s = at;
+        for (int i = 0; i < 4; ++i) s = _mm512_add_pd(s, _mm512_mul_pd(c[i].w, vdot(g[i], g[i])));
+        const __mmask8 on = _mm512_cmp_pd_mask(s, _mm512_setzero_pd(), _CMP_GT_OQ);
+        if (on == 0) continue;
+        __m512d dl = _mm512_xor_pd(cc, _mm512_set1_pd(-0.0));
+        if constexpr (kLambda) dl = _mm512_sub_pd(dl, _mm512_mul_pd(at, load_f(t.lambda.data() + k)));
+        dl = _mm512_div_pd(dl, s);
+        if constexpr (kLambda)
+            _mm256_mask_storeu_ps(t.lambda.data() + k, on, _mm256_add_ps(_mm256_loadu_ps(t.lambda.data() + k), _mm512_cvtpd_ps(dl)));
+        const std::uint32_t* idx[4] = {t.i0.data() + k, t.i1.data() + k, t.i2.data() + k, t.i3.data() + k};
+        // add(p, g, w dl): p += g * (w dl), so the step's factor is w dl and store_corner's w is 1.
+        for (int i = 0; i < 4; ++i) {
+            const __m512d wdl = _mm512_mul_pd(c[i].w, dl);
+            c[i].w = _mm512_set1_pd(1.0);
+            store_corner(x, idx[i], c[i], vmul(g[i], wdl), on);
+        }
+    }
+    volume_scalar(x, t, inv_h2, k, end, kLambda);
+    _mm256_zeroupper();
+}
+#pragma GCC diagnostic pop
+#endif
+
+const bool kTetAvx512 =
+#ifdef PBDEFORM_P4_SIMD
+    simd::has_avx512();
+#else
+    false;
+#endif
+
+}  // namespace
+
+void project_tet_volume(P4* x, TetArrays& t, double inv_h2, std::size_t begin, std::size_t end, bool with_lambda,
+                        simd::Path path) {
+#ifdef PBDEFORM_P4_SIMD
+    if (kTetAvx512 && path == simd::Path::avx512)
+        return with_lambda ? volume_avx512<true>(x, t, inv_h2, begin, end) : volume_avx512<false>(x, t, inv_h2, begin, end);
+#endif
+    (void)path;
+    volume_scalar(x, t, inv_h2, begin, end, with_lambda);
+}
+
+void project_tet_neo_hookean(P4* x, TetArrays& t, double inv_h2, std::size_t begin, std::size_t end, bool with_lambda,
+                             simd::Path path) {
+#ifdef PBDEFORM_P4_SIMD
+    if (kTetAvx512 && path == simd::Path::avx512)
+        return with_lambda ? neo_hookean_avx512<true>(x, t, inv_h2, begin, end)
+                           : neo_hookean_avx512<false>(x, t, inv_h2, begin, end);
+#endif
+    (void)path;
+    neo_hookean_scalar(x, t, inv_h2, begin, end, with_lambda);
 }
 
 void project_tet_plasticity(const P4* x, TetArrays& t, TetPlasticArrays& pl, std::size_t begin, std::size_t end) {

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "core/particles.h"
+#include "core/simd_path.h"
 #include "pbdeform/settings.h"
 
 namespace pbdeform::constraints {
@@ -62,10 +63,15 @@ Mat3d rest_inverse(Vec3 x0, Vec3 x1, Vec3 x2, Vec3 x3, double& det);
 // Greedy colouring in tet order: each tet takes the lowest colour none of its particles has.
 std::vector<std::uint16_t> colour_tets(const std::vector<Tet>& tets, std::size_t particle_count);
 
-// One Gauss-Seidel pass over tets [begin, end). With_lambda keeps the multipliers (needed when
-// a substep sweeps more than once); without, they are taken as 0, exact for one sweep.
-void project_tet_volume(P4* x, TetArrays& t, double inv_h2, std::size_t begin, std::size_t end, bool with_lambda);
-void project_tet_neo_hookean(P4* x, TetArrays& t, double inv_h2, std::size_t begin, std::size_t end, bool with_lambda);
+// One Gauss-Seidel pass over tets [begin, end), which must lie within one colour (no two share
+// a particle: the vector path projects 8 at once). With_lambda keeps the multipliers (needed
+// when a substep sweeps more than once); without, they are taken as 0, exact for one sweep.
+// Path: the AVX-512 kernel where the CPU has it and path allows it, else the scalar loop; both
+// give the same bits (the same double operations in the same order).
+void project_tet_volume(P4* x, TetArrays& t, double inv_h2, std::size_t begin, std::size_t end, bool with_lambda,
+                        simd::Path path = simd::Path::avx512);
+void project_tet_neo_hookean(P4* x, TetArrays& t, double inv_h2, std::size_t begin, std::size_t end, bool with_lambda,
+                             simd::Path path = simd::Path::avx512);
 
 // After a substep's projection: plastic flow of plastic tets [begin, end) from their shape
 // now. Inverted tets (det Fe <= 0) are left alone until they recover.
