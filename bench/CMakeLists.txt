@@ -18,6 +18,8 @@ if(NOT TARGET pbdeform_test_models)
   add_subdirectory(${PROJECT_SOURCE_DIR}/tests/models ${CMAKE_CURRENT_BINARY_DIR}/models)
 endif()
 target_link_libraries(bench_models PRIVATE pbdeform_test_models)
+# The game scene reads examples/game_scene.json and its meshes from the source tree.
+target_compile_definitions(bench_game_scene PRIVATE PBDEFORM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 if(BULLET_FOUND)
   target_compile_definitions(bench_peers PRIVATE PBDEFORM_BENCH_BULLET=1)
   target_link_libraries(bench_peers PRIVATE PkgConfig::BULLET)
