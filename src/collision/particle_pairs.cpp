@@ -41,7 +41,7 @@ void ParticlePairs::find(const P4* x, const float* radius, std::size_t count, co
     };
     // Counting sort of the particles into buckets, in index order (deterministic).
     for (std::size_t i = 0; i < count; ++i) {
-        if (!f.collide[f.body[i]]) {
+        if (!f.collide[f.body[i]] || (f.near && !f.near[f.body[i]])) {
             cell_of_[i] = UINT32_MAX;
             continue;
         }

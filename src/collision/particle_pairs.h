@@ -21,6 +21,9 @@ struct PairFilter {
     const std::uint32_t* adj;           // sorted within each particle's range
     const Vec3* rest;                   // per particle rest position: pairs closer than their
                                         // radii at rest never collide with each other
+    // Per body, or null: 0 for a body no other is within reach of (nor itself: it does not
+    // self-collide), whose particles then stay out of the hash: no pair of them can be found.
+    const std::uint8_t* near = nullptr;
 };
 
 class ParticlePairs {

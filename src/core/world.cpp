@@ -50,39 +50,46 @@ void reserve_rigid_scratch(World::State& s) {
 }  // namespace
 
 bool World::State::bodies_within_reach(float margin) {
-    // Sized by add_bodies: no-ops here.
+    // Sized by add_bodies: no-ops here (body_near: on the first step after bodies were added).
     body_bounds.resize(2 * bodies.size());
     body_sweep.resize(bodies.size());
+    body_near.assign(bodies.size(), 0);
+    const auto all_near = [&] {
+        std::fill(body_near.begin(), body_near.end(), std::uint8_t(1));
+        return true;
+    };
     std::size_t colliding = 0;
     for (std::size_t b = 0; b < bodies.size(); ++b) {
         const BodyRec& r = bodies[b];
         if (r.count == 0 || !body_collide[b]) continue;
-        if (body_self_collide[b]) return true;
+        if (body_self_collide[b]) return all_near();
         Vec3 lo = xyz(x[r.first]), hi = lo;
         float reach = 0;
         for (std::uint32_t i = r.first; i < r.first + r.count; ++i) {
             const Vec3 p = xyz(x[i]);
             lo = vmin(lo, p), hi = vmax(hi, p), reach = std::max(reach, radius[i]);
         }
-        if (!is_finite(lo) || !is_finite(hi)) return true;  // let find() meet what is wrong
+        if (!is_finite(lo) || !is_finite(hi)) return all_near();  // let find() meet what is wrong
         // Half the margin each side: two bodies are within reach when a pair could be.
         const float grow = reach + 0.5f * margin + 1e-4f;
-        body_bounds[2 * colliding] = lo - Vec3{grow, grow, grow};
-        body_bounds[2 * colliding + 1] = hi + Vec3{grow, grow, grow};
-        body_sweep[colliding] = std::uint32_t(colliding);
-        ++colliding;
+        body_bounds[2 * b] = lo - Vec3{grow, grow, grow};
+        body_bounds[2 * b + 1] = hi + Vec3{grow, grow, grow};
+        body_sweep[colliding++] = std::uint32_t(b);
     }
-    // Sweep and prune along x: each box against those starting before it ends.
+    // Sweep and prune along x: each box against those starting before it ends. Every body
+    // within reach of another is marked: find() hashes only their particles.
     const auto sweep = std::span<std::uint32_t>(body_sweep.data(), colliding);
     std::sort(sweep.begin(), sweep.end(), [&](std::uint32_t a, std::uint32_t b) { return body_bounds[2 * a].x < body_bounds[2 * b].x; });
+    bool any = false;
     for (std::size_t k = 0; k < sweep.size(); ++k) {
         const Vec3 &alo = body_bounds[2 * sweep[k]], &ahi = body_bounds[2 * sweep[k] + 1];
         for (std::size_t o = k + 1; o < sweep.size() && body_bounds[2 * sweep[o]].x <= ahi.x; ++o) {
             const Vec3 &blo = body_bounds[2 * sweep[o]], &bhi = body_bounds[2 * sweep[o] + 1];
-            if (alo.y <= bhi.y && blo.y <= ahi.y && alo.z <= bhi.z && blo.z <= ahi.z) return true;
+            if (alo.y <= bhi.y && blo.y <= ahi.y && alo.z <= bhi.z && blo.z <= ahi.z)
+                body_near[sweep[k]] = body_near[sweep[o]] = 1, any = true;
         }
     }
-    return false;
+    return any;
 }
 
 void World::State::rebuild_adjacency() {
@@ -1030,7 +1037,7 @@ void World::step(float dt) {
         float margin = std::sqrt(vmax) * dt + 0.5f * length(s.settings.gravity) * dt * dt;
         margin = std::min(margin, 8 * std::max(s.min_radius, 1e-3f));
         collision::PairFilter f{s.body_of.data(), s.body_self_collide.data(), s.body_collide.data(),
-                                s.adj_begin.data(), s.adj.data(), s.rest_position.data()};
+                                s.adj_begin.data(), s.adj.data(), s.rest_position.data(), s.body_near.data()};
         if (s.bodies_within_reach(margin)) s.pairs.find(s.x.data(), s.radius.data(), s.x.size(), f, margin);
         else s.pairs.clear();  // what find would conclude, at the cost of the bodies' bounds
     }

@@ -171,6 +171,7 @@ struct World::State {
     bool bodies_within_reach(float margin);
     std::vector<Vec3> body_bounds;         // scratch of bodies_within_reach
     std::vector<std::uint32_t> body_sweep;  // the same: boxes in order of their lowest x
+    std::vector<std::uint8_t> body_near;    // the same: 1 for a body another is within reach of
     // add_bodies' commit of one checked body (the layouts are rebuilt after the batch).
     BodyId commit_body(const BodySettings& body, std::vector<std::uint16_t> colours);
 
