@@ -637,14 +637,15 @@ PBDEFORM_AVX512 inline __m256 exact_pair(const P4* x, std::uint32_t a, std::uint
     return _mm512_cvtpd_ps(_mm512_maskz_sub_pd(0x77, pa, pb));
 }
 
-// The eight lengths, summed as length_of sums them: (x^2 + y^2) + (z^2 + 0).
-PBDEFORM_AVX512 inline __m256 lengths8(__m512 r0, __m512 r1) {
+// The eight squared lengths, summed as length_of sums them: (x^2 + y^2) + (z^2 + 0).
+PBDEFORM_AVX512 inline __m256 squared_lengths8(__m512 r0, __m512 r1) {
     const __m512i pick_x = _mm512_setr_epi32(0, 4, 8, 12, 16, 20, 24, 28, 0, 0, 0, 0, 0, 0, 0, 0);
     const __m512 s0 = _mm512_mul_ps(r0, r0), s1 = _mm512_mul_ps(r1, r1);
     const __m512 t0 = _mm512_add_ps(s0, _mm512_permute_ps(s0, 0xB1)), t1 = _mm512_add_ps(s1, _mm512_permute_ps(s1, 0xB1));
     const __m512 u0 = _mm512_add_ps(t0, _mm512_permute_ps(t0, 0x4E)), u1 = _mm512_add_ps(t1, _mm512_permute_ps(t1, 0x4E));
-    return _mm256_sqrt_ps(_mm512_castps512_ps256(_mm512_permutex2var_ps(u0, pick_x, u1)));
+    return _mm512_castps512_ps256(_mm512_permutex2var_ps(u0, pick_x, u1));
 }
+PBDEFORM_AVX512 inline __m256 lengths8(__m512 r0, __m512 r1) { return _mm256_sqrt_ps(squared_lengths8(r0, r1)); }
 
 // flow_one on the lanes of `lanes` of links k..k+7, 8 at once: the same IEEE operations lane
 // by lane, so the same bits; the snapped ones appended in order. A run block's ends are
@@ -701,14 +702,17 @@ PBDEFORM_AVX512 void plastic_avx512(const P4* x, const F4* frame, float slack, L
                                     std::vector<std::uint32_t>& broken) {
     const std::uint32_t *ia = l.a.data(), *ib = l.b.data();
     const __mmask16 xyz = 0x7777;
-    const __m256 vslack = _mm256_set1_ps(slack);
+    const __m256 vslack = _mm256_set1_ps(slack), zero = _mm256_setzero_ps();
     const auto scan = [&](std::size_t k, const Records8& a, const Records8& b, __mmask8 lanes, std::uint32_t a0,
                           std::uint32_t b0, bool run) PBDEFORM_AVX512 {
-        const __m256 len = lengths8(_mm512_maskz_sub_ps(xyz, a.r0, b.r0), _mm512_maskz_sub_ps(xyz, a.r1, b.r1));
-        const __m256 hi = _mm256_sub_ps(_mm256_maskz_loadu_ps(lanes, l.calm_hi.data() + k), vslack);
-        const __m256 lo = _mm256_add_ps(_mm256_maskz_loadu_ps(lanes, l.calm_lo.data() + k), vslack);
-        // Not inside [lo, hi] (a NaN length too): the exact path decides.
-        const __mmask8 out = (lanes & ~_mm256_cmp_ps_mask(len, hi, _CMP_LE_OQ)) | (lanes & _mm256_cmp_ps_mask(len, lo, _CMP_LT_OQ));
+        const __m256 len2 = squared_lengths8(_mm512_maskz_sub_ps(xyz, a.r0, b.r0), _mm512_maskz_sub_ps(xyz, a.r1, b.r1));
+        // Squared lengths against the squared bounds (no square root on the way to the test);
+        // a bound through zero leaves that side's test to the other one.
+        const __m256 hi = _mm256_max_ps(_mm256_sub_ps(_mm256_maskz_loadu_ps(lanes, l.calm_hi.data() + k), vslack), zero);
+        const __m256 lo = _mm256_max_ps(_mm256_add_ps(_mm256_maskz_loadu_ps(lanes, l.calm_lo.data() + k), vslack), zero);
+        // Not inside (lo, hi) (a NaN length too): the exact path decides.
+        const __mmask8 out = (lanes & ~_mm256_cmp_ps_mask(len2, _mm256_mul_ps(hi, hi), _CMP_LT_OQ)) |
+                             (lanes & _mm256_cmp_ps_mask(len2, _mm256_mul_ps(lo, lo), _CMP_LT_OQ));
         if (out != 0) flow8(x, l, k, a0, b0, run, out, broken);
     };
     const RunHead* head = span.heads;

@@ -14,6 +14,7 @@ constexpr int kRotationIterations = 4;  // warm-started from the last substep: a
 // After the substep's projection the rotation was fitted moments ago: one warm step refines it.
 constexpr int kRefitIterations = 2;
 constexpr std::size_t kClusterGrain = 16, kParticleGrain = 256;
+constexpr std::size_t kRotationBatch = 32;  // clusters whose rotations are extracted together
 
 Mat3 inverse(const Mat3& m, float& det) {
     det = determinant(m);
@@ -99,16 +100,23 @@ void project_shape_matching(P4* x, ShapeMatchArrays& s, float h, int passes, boo
     SerialExecutor serial;
     TaskExecutor& ex = exec ? *exec : serial;
     // Each cluster writes its members' goals into their own slots...
+    // The rotations of a batch of clusters extracted together (extract_rotations runs several
+    // per SIMD register and gives extract_rotation's bits).
     ex.parallel_for(s.clusters(), kClusterGrain, [&](std::size_t cb, std::size_t ce) {
-        for (std::size_t c = cb; c < ce; ++c) {
-            double centre[3];
-            Mat3 apq;
-            fit(x, s, c, centre, apq);
-            extract_rotation(apq, s.rot[c], kRotationIterations);
-            const Mat3 r = to_matrix(s.rot[c]);
-            for (std::uint32_t k = s.begin[c]; k < s.begin[c + 1]; ++k) {
-                const Vec3 g = r * s.q[k];
-                s.slot_goal[3 * k] = centre[0] + g.x, s.slot_goal[3 * k + 1] = centre[1] + g.y, s.slot_goal[3 * k + 2] = centre[2] + g.z;
+        for (std::size_t c0 = cb; c0 < ce; c0 += kRotationBatch) {
+            const std::size_t n = std::min(kRotationBatch, ce - c0);
+            double centre[kRotationBatch][3];
+            Mat3 apq[kRotationBatch];
+            for (std::size_t i = 0; i < n; ++i) fit(x, s, c0 + i, centre[i], apq[i]);
+            extract_rotations(std::span<const Mat3>(apq, n), std::span<Quat>(s.rot.data() + c0, n), kRotationIterations);
+            for (std::size_t i = 0; i < n; ++i) {
+                const std::size_t c = c0 + i;
+                const Mat3 r = to_matrix(s.rot[c]);
+                for (std::uint32_t k = s.begin[c]; k < s.begin[c + 1]; ++k) {
+                    const Vec3 g = r * s.q[k];
+                    s.slot_goal[3 * k] = centre[i][0] + g.x, s.slot_goal[3 * k + 1] = centre[i][1] + g.y,
+                                    s.slot_goal[3 * k + 2] = centre[i][2] + g.z;
+                }
             }
         }
     });
@@ -153,11 +161,8 @@ void project_shape_matching(P4* x, ShapeMatchArrays& s, float h, int passes, boo
 // offset (any dent shape, not only the fit's affine part); past yield, every member's rest offset
 // moves toward where the fit finds it, by the excess, then the offsets are re-centred (their
 // weighted mean back to 0, the rest centre moved by it) so the goals keep the cluster's momentum.
-bool free_plastic_flow(const P4* x, ShapeMatchArrays& s, std::size_t c, float h) {
-    double centre[3];
-    Mat3 apq;
-    fit(x, s, c, centre, apq);
-    extract_rotation(apq, s.rot[c], kRefitIterations);
+// From the cluster's fit (centre) and its rotation s.rot[c] refined against it.
+bool free_plastic_flow(const P4* x, ShapeMatchArrays& s, std::size_t c, float h, const double centre[3]) {
     const Quat back = conjugate(s.rot[c]);
     double dev2 = 0, q2 = 0, sw = 0;
     for (std::uint32_t k = s.begin[c]; k < s.begin[c + 1]; ++k) {
@@ -195,16 +200,19 @@ bool free_plastic_flow(const P4* x, ShapeMatchArrays& s, std::size_t c, float h)
     return true;
 }
 
-// One cluster's plastic flow (each writes only its own rest shape); whether it flowed.
-bool plastic_flow(const P4* x, ShapeMatchArrays& s, std::size_t c, float h) {
+// How cluster c's plastic flow starts: not at all (an elastic or flat cluster), from a fit
+// and a refit of the rotation (free flow), or from a fit and the projection's rotation.
+enum class Flow : std::uint8_t { none, free, fitted };
+Flow flow_kind(const ShapeMatchArrays& s, std::size_t c) {
+    if (!std::isfinite(s.yield[c])) return Flow::none;
+    if (!s.free_flow.empty() && s.free_flow[c]) return Flow::free;
+    return s.aqq_inv[c].m[0][0] == 0 ? Flow::none : Flow::fitted;
+}
+
+// One cluster's plastic flow (each writes only its own rest shape) from its fit (centre, apq)
+// and its rotation s.rot[c] refined against it; whether it flowed.
+bool plastic_flow(ShapeMatchArrays& s, std::size_t c, float h, const Mat3& apq) {
     const float y = s.yield[c];
-    if (!std::isfinite(y)) return false;
-    if (!s.free_flow.empty() && s.free_flow[c]) return free_plastic_flow(x, s, c, h);
-    if (s.aqq_inv[c].m[0][0] == 0) return false;
-    double centre[3];
-    Mat3 apq;
-    fit(x, s, c, centre, apq);
-    extract_rotation(apq, s.rot[c], kRotationIterations);
     // Elastic strain S = R^T A - I (symmetrised), A = A_pq A_qq^-1 the best linear fit.
     Mat3 strain = transpose(to_matrix(s.rot[c])) * (apq * s.aqq_inv[c]);
     for (int i = 0; i < 3; ++i) strain.m[i][i] -= 1;
@@ -231,8 +239,37 @@ bool plastic_flow(const P4* x, ShapeMatchArrays& s, std::size_t c, float h) {
 
 void shape_matching_plasticity(const P4* x, ShapeMatchArrays& s, float h, std::vector<std::uint32_t>* flowed, TaskExecutor* exec) {
     SerialExecutor serial;
+    // A batch's fits first, their rotations extracted together (extract_rotations gives
+    // extract_rotation's bits), one batch per iteration count, then each cluster's flow.
     (exec ? *exec : serial).parallel_for(s.clusters(), kClusterGrain, [&](std::size_t cb, std::size_t ce) {
-        for (std::size_t c = cb; c < ce; ++c) s.flowed_flag[c] = plastic_flow(x, s, c, h);
+        for (std::size_t c0 = cb; c0 < ce; c0 += kRotationBatch) {
+            const std::size_t n = std::min(kRotationBatch, ce - c0);
+            double centre[kRotationBatch][3];
+            Mat3 apq[kRotationBatch], batch_a[kRotationBatch];
+            Quat batch_q[kRotationBatch];
+            Flow kind[kRotationBatch];
+            for (std::size_t i = 0; i < n; ++i) {
+                kind[i] = flow_kind(s, c0 + i);
+                if (kind[i] != Flow::none) fit(x, s, c0 + i, centre[i], apq[i]);
+            }
+            for (const Flow k : {Flow::free, Flow::fitted}) {
+                std::size_t m = 0;
+                for (std::size_t i = 0; i < n; ++i)
+                    if (kind[i] == k) batch_a[m] = apq[i], batch_q[m++] = s.rot[c0 + i];
+                if (m == 0) continue;
+                extract_rotations(std::span<const Mat3>(batch_a, m), std::span<Quat>(batch_q, m),
+                                  k == Flow::free ? kRefitIterations : kRotationIterations);
+                m = 0;
+                for (std::size_t i = 0; i < n; ++i)
+                    if (kind[i] == k) s.rot[c0 + i] = batch_q[m++];
+            }
+            for (std::size_t i = 0; i < n; ++i) {
+                const std::size_t c = c0 + i;
+                s.flowed_flag[c] = kind[i] == Flow::free     ? free_plastic_flow(x, s, c, h, centre[i])
+                                   : kind[i] == Flow::fitted ? plastic_flow(s, c, h, apq[i])
+                                                             : false;
+            }
+        }
     });
     if (flowed) {
         flowed->clear();
