@@ -7,12 +7,14 @@
 #include <array>
 #include <cstddef>
 #include <cstdint>
+#include <memory>
 #include <span>
 #include <vector>
 
 #include "pbdeform/executor.h"
 #include "pbdeform/math.h"
 #include "pbdeform/mesh.h"
+#include "pbdeform/pieces.h"
 #include "pbdeform/world.h"
 
 namespace pbdeform {
@@ -21,6 +23,9 @@ struct SkinSettings {
     int max_influences = 4;  // 1..8 particles per vertex
     enum class Method { linear, dual_quaternion } method = Method::linear;
     int rotation_iterations = 4;  // per particle per update, >= 0
+    // Follow the cage's fracture (see "Tearing" below): off, the skin stays one mesh
+    // whatever breaks, exactly as an untorn one.
+    bool tear = false;
 };
 
 class Skin {
@@ -60,6 +65,38 @@ public:
     // Allocates nothing.
     void update(std::span<const Vec3> particles, TaskExecutor* exec = nullptr);
 
+    // Tearing (settings.tear). Two particles move together when they are joined by an intact
+    // link and neither hangs by fewer than 4 intact links (fewer than it had at rest); a vertex
+    // moves with its heaviest influence (its anchor). Where links snap, each vertex whose
+    // influences no longer all move together is bound again to the nearest particles that do
+    // (its anchor first), and a triangle whose corners do not all move together goes with one
+    // corner (one that moves with another, else the one in the largest piece), its other
+    // corners replaced by copies of their vertices bound to move with that corner. So each
+    // piece (Pieces: connected components of the intact links) carries its own surface, and
+    // partial cracks open too; cracks stay open (no caps). A particle's frame leaves out its
+    // snapped links. Only the vertices bound to the snapped links' ends (and to particles that
+    // changed piece), and their triangles, are visited; an untorn skin is bit for bit the skin
+    // of settings.tear = false.
+    // While tearing, vertex_count() grows (copies come after the rest mesh's vertices, with its
+    // normals and uvs) and mesh().indices changes, keeping its size: spans and pointers into
+    // positions(), normals(), mesh() and the influence arrays are valid until the next
+    // update, tear or break_links. Room for half the rest mesh's vertices again is reserved at
+    // binding; past that a break allocates, updates without new breaks never do.
+    //
+    // update(world, body) calls tear(world, body) first. tear follows World::broken_links;
+    // break_links snaps links by index into the binding's links (for update(particles)). Both
+    // do nothing unless settings.tear, and throw std::invalid_argument as Pieces does.
+    void tear(const World& world, BodyId body);
+    void break_links(std::span<const std::uint32_t> links);
+    // The pieces (null unless settings.tear), and the pieces split off by the last tear or
+    // break_links (empty unless settings.tear).
+    const Pieces* pieces() const;
+    std::span<const PieceEvent> piece_events() const;
+    // Vertices of the rest mesh: the first rest_vertex_count() of positions(); the rest are
+    // tearing's copies, copy_source() gives each one's rest vertex.
+    std::size_t rest_vertex_count() const { return rest_vertices_; }
+    std::uint32_t copy_source(std::size_t vertex) const;
+
     // The next update starts the rotations cold again (e.g. after a teleport).
     void reset_rotations();
     // The next update starts every particle's rotation from `start` (a placed instance's pose
@@ -98,6 +135,28 @@ private:
     };
 
     void update_particles(std::size_t begin, std::size_t end);
+    // Tearing (tear.cpp).
+    struct Tear;
+    struct TearDeleter {
+        void operator()(Tear* t) const;
+    };
+    // Owns the tearing state and copies it with the Skin.
+    struct TearBox {
+        std::unique_ptr<Tear, TearDeleter> p;
+        TearBox() = default;
+        TearBox(const TearBox& o);
+        TearBox& operator=(const TearBox& o);
+        TearBox(TearBox&&) noexcept = default;
+        TearBox& operator=(TearBox&&) noexcept = default;
+        ~TearBox() = default;
+    };
+    void init_tear(const Mesh& rest_mesh, std::span<const std::array<uint32_t, 2>> links);
+    void follow_pieces();
+    void restore_binding();
+    bool together(std::uint32_t a, std::uint32_t b) const;
+    bool consistent(std::size_t v, std::size_t w) const;
+    void bind_to_side(std::size_t vertex, std::uint32_t source, std::uint32_t side);
+    std::uint32_t copy_for(std::uint32_t source, std::uint32_t side);
     template <int K>
     void update_vertices_linear(std::size_t begin, std::size_t end);
     template <int K>
@@ -133,6 +192,8 @@ private:
     std::span<const Vec3> current_;  // the particles of the update in progress
     std::vector<Float4> current4_;   // the same, one 16-byte vector each (lane 3 zero)
     Mesh deformed_;
+    std::size_t rest_vertices_ = 0;
+    TearBox tear_;
 };
 
 }  // namespace pbdeform

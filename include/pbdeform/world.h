@@ -169,6 +169,9 @@ public:
     std::vector<float> link_strains(BodyId id) const;   // (L - d) / d, same order as links()
     std::vector<float> link_rest_lengths(BodyId id) const;  // d now (plastic), same order
     std::size_t broken_link_count(BodyId id) const;
+    // One flag per original link (BodySettings::cage.links order), 1 where it has snapped, into
+    // caller storage of exactly cage.links.size() entries; allocates nothing.
+    void broken_links(BodyId id, std::span<std::uint8_t> out) const;
     std::size_t broken_link_count() const;
     // Events of the last step() (cleared when the next one starts).
     const std::vector<LinkEvent>& events() const;

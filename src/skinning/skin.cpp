@@ -378,6 +378,8 @@ Skin::Skin(const Mesh& rest_mesh, std::span<const Vec3> rest_particles,
     deformed_.normals = rest_normals_;
     deformed_.uvs = rest_mesh.uvs;
     deformed_.indices = rest_mesh.indices;
+    rest_vertices_ = nv;
+    if (settings.tear) init_tear(rest_mesh, links);
 }
 
 Skin::Skin(const Mesh& rest_mesh, const World& world, BodyId body, SkinSettings settings, TaskExecutor* exec)
@@ -388,6 +390,7 @@ void Skin::update(const World& world, BodyId body, TaskExecutor* exec) {
     if (world.particle_count(body) != rest_particles_.size())
         throw std::invalid_argument("Skin::update: the body has " + std::to_string(world.particle_count(body)) +
                                     " particles, the skin was bound to " + std::to_string(rest_particles_.size()));
+    if (tear_.p) tear(world, body);
     read_buffer_.resize(rest_particles_.size());  // sized at binding: a no-op
     world.positions(body, std::span<Vec3>(read_buffer_));
     update(std::span<const Vec3>(read_buffer_), exec);
