@@ -55,6 +55,26 @@ void BM_AddBody(benchmark::State& state) {
 }
 BENCHMARK(BM_AddBody)->Arg(0)->Arg(20)->Unit(benchmark::kMillisecond);
 
+// Taking that body out again: of a world of `range(0)` other bodies, against of its own.
+void BM_RemoveBody(benchmark::State& state) {
+    const int others = int(state.range(0));
+    BodySettings added;
+    added.cage = cage::lattice({0, 2, 0}, {0.95f, 2.45f, 0.45f}, 0.05f, 26);
+    added.mass = 10;
+    added.radius = 0.025f;
+    for (auto _ : state) {
+        state.PauseTiming();
+        World w;
+        std::vector<BodySettings> bodies;
+        for (int k = 0; k < others; ++k) bodies.push_back(prop({1.0f * float(k % 5), 0.05f, 1.0f * float(k / 5)}, true));
+        if (!bodies.empty()) w.add_bodies(bodies);
+        const BodyId id = w.add_body(added);
+        state.ResumeTiming();
+        w.remove_body(id);
+    }
+}
+BENCHMARK(BM_RemoveBody)->Arg(0)->Arg(20)->Unit(benchmark::kMillisecond);
+
 // A ray down onto a 1000-particle prop among 20 (surface triangles where the cage has them).
 void BM_RayCast(benchmark::State& state) {
     World w;

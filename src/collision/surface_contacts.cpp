@@ -288,58 +288,64 @@ int patch_rings(float wave, float h) {
 
 void build_surface(SoftSurface& s, std::span<const SurfaceBody> bodies, std::size_t particles) {
     s = SoftSurface{};
+    s.vert_begin.assign(1, 0);
+    s.body_vert.assign(1, 0);
+    for (std::size_t bi = 0; bi < bodies.size(); ++bi) {
+        const std::size_t end = bi + 1 < bodies.size() ? bodies[bi + 1].first : particles;
+        append_surface(s, bodies[bi], end);
+    }
+}
+
+void append_surface(SoftSurface& s, const SurfaceBody& sb, std::size_t particles) {
+    if (s.vert_begin.empty()) s.vert_begin.assign(1, 0), s.body_vert.assign(1, 0);
+    const auto bi = std::uint32_t(s.body_wave.size());
+    s.body_wave.push_back(std::sqrt(std::max(sb.compliance, 0.0f) * sb.mean_mass));
     std::vector<std::uint64_t> edges;
-    for (std::uint32_t bi = 0; bi < bodies.size(); ++bi) {
-        const SurfaceBody& sb = bodies[bi];
-        s.body_wave.push_back(std::sqrt(std::max(sb.compliance, 0.0f) * sb.mean_mass));
-        edges.clear();
-        float longest = 0;
-        for (const Face& f : sb.faces)
-            for (int k = 0; k < 3; ++k) {
-                const std::uint32_t p = f[std::size_t(k)], q = f[std::size_t((k + 1) % 3)];
-                edges.push_back(std::uint64_t(std::min(p, q)) << 32 | std::max(p, q));
-                longest = std::max(longest, length(sb.rest[p] - sb.rest[q]));
-            }
-        s.reach = std::max(s.reach, longest);
-        s.body_holes.push_back(0.5f * longest - sb.radius > 0.5f * sb.radius ? 1 : 0);
-        s.any_holes = s.any_holes || s.body_holes.back();
-        std::sort(edges.begin(), edges.end());
-        bool open = false;
-        for (std::size_t i = 0; i < edges.size();) {
-            std::size_t j = i;
-            while (j < edges.size() && edges[j] == edges[i]) ++j;
-            open = open || (j - i) % 2 == 1;
-            i = j;
+    edges.reserve(3 * sb.faces.size());
+    float longest = 0;
+    for (const Face& f : sb.faces)
+        for (int k = 0; k < 3; ++k) {
+            const std::uint32_t p = f[std::size_t(k)], q = f[std::size_t((k + 1) % 3)];
+            edges.push_back(std::uint64_t(std::min(p, q)) << 32 | std::max(p, q));
+            longest = std::max(longest, length(sb.rest[p] - sb.rest[q]));
         }
-        for (const Face& f : sb.faces) {
-            s.a.push_back(sb.first + f[0]), s.b.push_back(sb.first + f[1]), s.c.push_back(sb.first + f[2]);
-            s.body.push_back(bi);
-            s.two_sided.push_back(open ? 1 : 0);
-        }
+    s.reach = std::max(s.reach, longest);
+    s.body_holes.push_back(0.5f * longest - sb.radius > 0.5f * sb.radius ? 1 : 0);
+    s.any_holes = s.any_holes || s.body_holes.back();
+    std::sort(edges.begin(), edges.end());
+    bool open = false;
+    for (std::size_t i = 0; i < edges.size();) {
+        std::size_t j = i;
+        while (j < edges.size() && edges[j] == edges[i]) ++j;
+        open = open || (j - i) % 2 == 1;
+        i = j;
+    }
+    const std::size_t f0 = s.a.size();
+    for (const Face& f : sb.faces) {
+        s.a.push_back(sb.first + f[0]), s.b.push_back(sb.first + f[1]), s.c.push_back(sb.first + f[2]);
+        s.body.push_back(bi);
+        s.two_sided.push_back(open ? 1 : 0);
     }
     const std::size_t nf = s.a.size();
-    s.body_lo.assign(bodies.size(), Vec3{}), s.body_hi.assign(bodies.size(), Vec3{});
-    s.vert_begin.assign(particles + 1, 0);
-    for (std::size_t f = 0; f < nf; ++f)
+    s.body_lo.push_back({}), s.body_hi.push_back({});
+    // The particles from the last body's end to `particles` are this body's (bodies own
+    // contiguous ranges in order): its rows of the particle -> faces map come last.
+    const std::size_t p0 = s.vert_begin.size() - 1;
+    s.vert_begin.resize(particles + 1, 0);
+    for (std::size_t f = f0; f < nf; ++f)
         for (std::uint32_t p : {s.a[f], s.b[f], s.c[f]}) ++s.vert_begin[p + 1];
-    for (std::size_t i = 0; i < particles; ++i) {
+    for (std::size_t i = p0; i < particles; ++i) {
         if (s.vert_begin[i + 1] > 0) s.vertices.push_back(std::uint32_t(i));
         s.vert_begin[i + 1] += s.vert_begin[i];
     }
-    // Bodies own contiguous particle ranges in order, so their surface particles are runs.
-    s.body_vert.assign(bodies.size() + 1, 0);
-    for (std::size_t bi = 0, k = 0; bi < bodies.size(); ++bi) {
-        const std::uint32_t end = bi + 1 < bodies.size() ? bodies[bi + 1].first : std::uint32_t(particles);
-        while (k < s.vertices.size() && s.vertices[k] < end) ++k;
-        s.body_vert[bi + 1] = std::uint32_t(k);
-    }
-    s.vert_face.assign(s.vert_begin.back(), 0);
-    std::vector<std::uint32_t> fill(s.vert_begin.begin(), s.vert_begin.end() - 1);
-    for (std::size_t f = 0; f < nf; ++f)
-        for (std::uint32_t p : {s.a[f], s.b[f], s.c[f]}) s.vert_face[fill[p]++] = std::uint32_t(f);
-    s.face_stamp.assign(nf, 0);
-    s.patch_at.assign(nf, UINT32_MAX);
-    s.particle_stamp.assign(nf > 0 ? particles : 0, 0);
+    s.body_vert.push_back(std::uint32_t(s.vertices.size()));
+    s.vert_face.resize(s.vert_begin.back(), 0);
+    std::vector<std::uint32_t> fill(s.vert_begin.begin() + std::ptrdiff_t(p0), s.vert_begin.end() - 1);
+    for (std::size_t f = f0; f < nf; ++f)
+        for (std::uint32_t p : {s.a[f], s.b[f], s.c[f]}) s.vert_face[fill[p - p0]++] = std::uint32_t(f);
+    s.face_stamp.resize(nf, 0);
+    s.patch_at.resize(nf, UINT32_MAX);
+    if (nf > 0) s.particle_stamp.resize(particles, 0);
     s.faces.reserve(nf);
     if (nf > 0) s.patch_particle.reserve(kArena), s.patch_phi.reserve(kArena);
 }

@@ -57,6 +57,8 @@ struct SurfaceBody {
 };
 // Rebuilds the surface from every body (call after bodies are added or removed).
 void build_surface(SoftSurface& s, std::span<const SurfaceBody> bodies, std::size_t particles);
+// Adds one more body, whose particles run from the last one's end to `particles`.
+void append_surface(SoftSurface& s, const SurfaceBody& body, std::size_t particles);
 
 struct SoftContext {
     P4* x;

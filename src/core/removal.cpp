@@ -1,8 +1,8 @@
 // Taking bodies and colliders out of a running World. A removed body's particles leave the
 // store (the later bodies' ranges move down), its links, tets and clusters leave their
-// layouts, and every derived layout is rebuilt as add_bodies builds it, so the others step on
-// exactly as in a World that never had it. The slot stays, with a new generation: its old id
-// is caught as stale.
+// layouts, and the other bodies' links keep their places (core/layout_update.cpp), so the
+// others step on exactly as before. The slot stays, with a new generation: its old id is
+// caught as stale.
 #include <algorithm>
 #include <cstdint>
 #include <stdexcept>
@@ -43,6 +43,8 @@ void World::remove_body(BodyId id) {
     State::BodyRec& rec = s.bodies[id.index];
     const std::uint32_t first = rec.first, count = rec.count;
     const Shift shift{first, count};
+    // Its links and adjacency out first, while the particle store still has it.
+    s.drop_body_layout(id.index);
 
     // The particle store and everything indexed by particle.
     erase_span(s.x, first, count), erase_span(s.x_prev, first, count), erase_span(s.v, first, count);
@@ -88,11 +90,10 @@ void World::remove_body(BodyId id) {
         s.min_radius = any ? std::min(s.min_radius, b.settings.radius) : b.settings.radius;
         any = true;
     }
-    // The layouts derived from every body, as add_bodies leaves them.
-    s.rebuild_links();
-    s.rebuild_adjacency();
     s.rebuild_surface();
-    s.links_prepared_h = -1;
+#ifndef NDEBUG
+    s.check_layout();
+#endif
 }
 
 void World::remove_collider(ColliderId id) {

@@ -19,7 +19,7 @@ namespace pbdeform {
 namespace {
 
 constexpr char kMagic[8] = {'P', 'B', 'D', 'S', 'N', 'A', 'P', '\0'};
-constexpr std::uint32_t kVersion = 2;  // 2: links laid out by domain (segments)
+constexpr std::uint32_t kVersion = 3;  // 3: domains' particle ranges saved
 
 [[noreturn]] void refuse(const std::string& what) { throw std::invalid_argument("restore_snapshot: " + what); }
 
@@ -93,6 +93,7 @@ struct Decoded {
     constraints::LinkArrays links;
     std::vector<std::uint32_t> segment_begin, colour_order;
     std::uint16_t link_domains = 1, cross_tickets = 1;
+    std::vector<std::uint32_t> domain_begin;
     std::uint64_t colour_order_seeded = 0;
     std::vector<Vec3> pin_target;
     std::vector<float> creep_rate;
@@ -157,7 +158,7 @@ std::vector<std::byte> World::save_snapshot() const {
     w.put(s.time), w.put(s.substep_counter);
     w.put_vec(s.x), w.put_vec(s.x_prev), w.put_vec(s.v);
     for_link_fields(s.links, [&](const auto& field) { w.put_vec(field); });
-    w.put(s.link_domains), w.put(s.cross_tickets);
+    w.put(s.link_domains), w.put(s.cross_tickets), w.put_vec(s.domain_begin);
     w.put_vec(s.segment_begin), w.put_vec(s.colour_order), w.put(s.colour_order_seeded);
     w.put_vec(s.pins.target);
     w.put_vec(s.creep_rate), w.put(s.creep_h);
@@ -251,6 +252,7 @@ void World::restore_snapshot(std::span<const std::byte> snapshot) {
     for (std::size_t k = 0; k < link_slots; ++k)
         if (d.links.a[k] >= n || d.links.b[k] >= n) refuse("a link joins a particle out of range");
     d.link_domains = rd.get<std::uint16_t>(), d.cross_tickets = rd.get<std::uint16_t>();
+    d.domain_begin = rd.get_vec<std::uint32_t>();
     d.segment_begin = rd.get_vec<std::uint32_t>();
     d.colour_order = rd.get_vec<std::uint32_t>();
     d.colour_order_seeded = rd.get<std::uint64_t>();
@@ -262,6 +264,15 @@ void World::restore_snapshot(std::span<const std::byte> snapshot) {
         refuse("invalid link layout");
     for (std::size_t c = 1; c < d.segment_begin.size(); ++c)
         if (d.segment_begin[c] < d.segment_begin[c - 1]) refuse("invalid link layout");
+    if (d.domain_begin.size() != std::size_t(d.link_domains) + 1 || d.domain_begin.front() != 0 || d.domain_begin.back() != n)
+        refuse("invalid link domains");
+    for (std::size_t g = 1; g < d.domain_begin.size(); ++g)
+        if (d.domain_begin[g] < d.domain_begin[g - 1]) refuse("invalid link domains");
+    // A domain's links stay inside it: its ticket alone touches its particles.
+    for (std::size_t g = 0; d.link_domains > 1 && g < d.link_domains; ++g)
+        for (std::size_t k = d.segment_begin[g * d.colour_order.size()]; k < d.segment_begin[(g + 1) * d.colour_order.size()]; ++k)
+            for (std::uint32_t p : {d.links.a[k], d.links.b[k]})
+                if (p < d.domain_begin[g] || p >= d.domain_begin[g + 1]) refuse("a link leaves its domain");
     for (std::uint32_t c : d.colour_order)
         if (c >= d.colour_order.size()) refuse("invalid colour order");
     d.pin_target = rd.get_vec<Vec3>(s.pins.particle.size());
@@ -342,7 +353,7 @@ void World::restore_snapshot(std::span<const std::byte> snapshot) {
     s.links = std::move(d.links);
     s.links_prepared_h = -1;  // inv_denom is derived, not saved
     s.segment_begin = std::move(d.segment_begin), s.colour_order = std::move(d.colour_order);
-    s.link_domains = d.link_domains, s.cross_tickets = d.cross_tickets;
+    s.link_domains = d.link_domains, s.cross_tickets = d.cross_tickets, s.domain_begin = std::move(d.domain_begin);
     s.colour_order_seeded = d.colour_order_seeded;
     s.pins.target = std::move(d.pin_target);
     s.creep_rate = std::move(d.creep_rate), s.creep_h = d.creep_h;

@@ -180,6 +180,8 @@ void World::State::rebuild_links() {
         }
     }
     const std::uint32_t domains = link_domains;
+    domain_begin.resize(domains + 1);
+    for (std::uint32_t g = 0; g <= domains; ++g) domain_begin[g] = std::uint32_t(core::piece_begin(n, g, domains));
     std::vector<std::uint32_t> group(m, 0);
     if (domains > 1) {
         // Cross links by the cut they span. The cuts run in parallel when no particle is on
@@ -309,11 +311,10 @@ void World::State::rebuild_links() {
 }
 
 std::pair<std::uint32_t, std::uint32_t> World::State::seven_range(std::size_t group) const {
-    // Domain g is [n g / d, n (g + 1) / d) (domain_of); cross links and undivided colours
+    // Domain g's particles are [domain_begin[g], domain_begin[g + 1]); cross links and undivided colours
     // are swept by several threads at once: no blocks of 7 there.
     if (link_domains == 1 || group >= link_domains) return {0, 0};
-    const std::size_t n = x.size();
-    return {std::uint32_t(core::piece_begin(n, group, link_domains)), std::uint32_t(core::piece_begin(n, group + 1, link_domains))};
+    return {domain_begin[group], domain_begin[group + 1]};
 }
 
 void World::State::find_segment_tails() {
@@ -665,7 +666,8 @@ void World::State::run_stage(const core::Stage& stage, std::size_t piece, std::s
         break;
     }
     case kDomains:
-        if (stage.arg & (kWithVelocities | kWithPredict)) particle_pass(pb, pe, (stage.arg & kWithVelocities) != 0, true);
+        if (stage.arg & (kWithVelocities | kWithPredict))
+            particle_pass(domain_begin[piece], domain_begin[piece + 1], (stage.arg & kWithVelocities) != 0, true);
         sweep_group(piece, (stage.arg & kReverse) != 0, inv_h2, with_lambda);
         break;
     case kCross:
@@ -912,22 +914,33 @@ std::vector<BodyId> World::add_bodies(std::span<const BodySettings> bodies) {
         colours[k] = check_body(bodies[k], before);
         before += bodies[k].cage.positions.size();
     }
-    // All checks passed: from here on nothing throws but allocation. The layouts derived
-    // from every body (links, adjacency, scratch) are rebuilt once for the whole batch, so
-    // a scene of many bodies loads in time linear in their number.
+    // All checks passed: from here on nothing throws but allocation. Into a world without
+    // links the layouts derived from every body (links, adjacency) are built once for the
+    // whole batch, its domains cut evenly; into one with links each body is laid out beside
+    // the others, which keep theirs (core/layout_update.cpp): a body spawned into a full
+    // level costs about what the body costs.
     std::vector<BodyId> ids;
     ids.reserve(bodies.size());
-    for (std::size_t k = 0; k < bodies.size(); ++k) ids.push_back(s_->commit_body(bodies[k], std::move(colours[k])));
-    if (bodies.empty()) return ids;
     State& s = *s_;
-    s.rebuild_links();
-    s.rebuild_adjacency();
-    s.rebuild_surface();
+    const bool in_place = s.links.size() > 0;
+    for (std::size_t k = 0; k < bodies.size(); ++k) ids.push_back(s.commit_body(bodies[k], std::move(colours[k])));
+    if (bodies.empty()) return ids;
+    if (in_place) {
+        for (const BodyId id : ids) s.append_body_layout(id.index), s.append_surface(id.index);
+    } else {
+        s.rebuild_links();
+        s.rebuild_adjacency();
+        s.rebuild_surface();
+        s.reserve_headroom();
+    }
     s.contacts.list.reserve(s.x.size());
     s.body_bounds.resize(2 * s.bodies.size());
     s.body_sweep.resize(s.bodies.size());
     if (s.any_pairs) s.pairs.reserve(s.x.size());
     reserve_rigid_scratch(s);
+#ifndef NDEBUG
+    s.check_layout();
+#endif
     return ids;
 }
 

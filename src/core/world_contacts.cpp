@@ -3,13 +3,22 @@
 
 namespace pbdeform {
 
+namespace {
+collision::SurfaceBody surface_of(const World::State::BodyRec& b) {
+    return {b.first, b.settings.cage.surface, b.settings.cage.positions, b.settings.link_compliance,
+            b.count > 0 ? b.mass / float(b.count) : 0.0f, b.settings.radius};
+}
+}  // namespace
+
 void World::State::rebuild_surface() {
     std::vector<collision::SurfaceBody> list;
     list.reserve(bodies.size());
-    for (const BodyRec& b : bodies)
-        list.push_back({b.first, b.settings.cage.surface, b.settings.cage.positions, b.settings.link_compliance,
-                        b.count > 0 ? b.mass / float(b.count) : 0.0f, b.settings.radius});
+    for (const BodyRec& b : bodies) list.push_back(surface_of(b));
     collision::build_surface(surface, list, x.size());
+}
+
+void World::State::append_surface(std::uint32_t b) {
+    collision::append_surface(surface, surface_of(bodies[b]), std::size_t(bodies[b].first) + bodies[b].count);
 }
 
 void World::State::solve_rigid_surface(std::size_t r) {

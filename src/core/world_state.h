@@ -56,6 +56,10 @@ struct World::State {
     // Cross-link groups swept in parallel: one per cut, or one more when the middle cut is
     // split in two (link_domains of them), or 1 (all cross links in one group).
     std::uint16_t cross_tickets = 1;
+    // Domain g's particles: [domain_begin[g], domain_begin[g + 1]), link_domains + 1 entries
+    // from 0 to the particle count. rebuild_links cuts them evenly; a body added later joins
+    // the last domain and a removed one leaves its domain shorter (core/layout_update.cpp).
+    std::vector<std::uint32_t> domain_begin{0, 0};
     // Groups: the domains [0, D), the cuts [D, 2D - 1); with the middle cut split, its second
     // half (2D - 1) and its corner (2D), the links joining the two halves, swept alone after.
     bool middle_cut_split() const { return link_domains > 1 && cross_tickets == link_domains; }
@@ -154,6 +158,7 @@ struct World::State {
     // The soft bodies' surfaces that rigid bodies meet (core/world_contacts.cpp).
     collision::SoftSurface surface;
     void rebuild_surface();
+    void append_surface(std::uint32_t b);  // body b's, after the others' (its particles are the last)
     void solve_rigid_surface(std::size_t r);
     void solve_fixed_surface();  // the fixed spheres, boxes and capsules against the surfaces
     // Rigid bodies against each other (collision/rigid_pairs.h), this substep's contacts.
@@ -166,6 +171,11 @@ struct World::State {
     std::vector<std::uint32_t> adj_begin{0}, adj;  // CSR of every particle's linked neighbours
     std::vector<Vec3> rest_position;
     void rebuild_adjacency();
+    std::size_t colliding_bodies() const {
+        std::size_t k = 0;
+        for (std::uint8_t c : body_collide) k += c;
+        return k;
+    }
     // Whether two colliding bodies' bounds come within reach of each other (or some body
     // collides with itself): far-apart bodies skip the pair search.
     bool bodies_within_reach(float margin);
@@ -208,6 +218,16 @@ struct World::State {
     }
 
     void rebuild_links();
+    // The layouts after commit_body of body `b` into a world that already has a layout, or
+    // before remove_body takes body `b` out: only its own links and adjacency are laid out or
+    // taken out, the other bodies' links keep their groups and order (core/layout_update.cpp).
+    void append_body_layout(std::uint32_t b);
+    void drop_body_layout(std::uint32_t b);
+    // Debug check of the layout's invariants (slot maps inverse, a colour's links disjoint,
+    // domain links inside their domain, segment sections valid); throws std::logic_error.
+    void check_layout() const;
+    // Spare capacity in the per-link and per-particle arrays after a batch.
+    void reserve_headroom();
     // Slot -> body-local index of the link it holds (the inverse of BodyRec::link_slot).
     std::vector<std::uint32_t> slot_local;
     void rebuild_slot_local();
