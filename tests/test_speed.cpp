@@ -445,6 +445,12 @@ void expect_valid_link_layout(const World& w) {
     ASSERT_EQ(s.segment_begin.size(), s.link_groups() * colours + 1);
     ASSERT_EQ(s.segment_begin.front(), 0u);
     ASSERT_EQ(s.segment_begin.back(), s.links.size());
+    // The domains' particle ranges cover the particles in order (a body spawned later
+    // lengthens the last one).
+    ASSERT_EQ(s.domain_begin.size(), domains + 1);
+    ASSERT_EQ(s.domain_begin.front(), 0u);
+    ASSERT_EQ(s.domain_begin.back(), n);
+    for (std::size_t g = 0; g < domains; ++g) ASSERT_LE(s.domain_begin[g], s.domain_begin[g + 1]);
     std::vector<std::size_t> seen(n, SIZE_MAX), cut_of(n, SIZE_MAX);
     for (std::size_t g = 0; g < s.link_groups(); ++g)
         for (std::size_t c = 0; c < colours; ++c) {
@@ -455,8 +461,8 @@ void expect_valid_link_layout(const World& w) {
                     EXPECT_NE(seen[p], seg) << "particle " << p << " twice in segment " << seg;
                     seen[p] = seg;
                     if (domains > 1 && g < domains) {
-                        EXPECT_GE(p, core::piece_begin(n, g, domains));
-                        EXPECT_LT(p, core::piece_begin(n, g + 1, domains));
+                        EXPECT_GE(p, s.domain_begin[g]);
+                        EXPECT_LT(p, s.domain_begin[g + 1]);
                     } else if (domains > 1 && s.cross_tickets > 1 && !(s.middle_cut_split() && g == s.corner_group())) {
                         EXPECT_TRUE(cut_of[p] == SIZE_MAX || cut_of[p] == g) << "particle " << p << " on two cuts";
                         cut_of[p] = g;
@@ -476,8 +482,8 @@ void expect_valid_link_layout(const World& w) {
                 for (std::uint32_t j = 1; j < 7; ++j)
                     ASSERT_TRUE(s.links.a[k + j] == s.links.a[k] + j && s.links.b[k + j] == s.links.b[k] + j);
                 for (std::uint32_t p : {s.links.a[k] + 7, s.links.b[k] + 7}) {
-                    EXPECT_GE(p, core::piece_begin(n, g, domains));
-                    EXPECT_LT(p, core::piece_begin(n, g + 1, domains));
+                    EXPECT_GE(p, s.domain_begin[g]);
+                    EXPECT_LT(p, s.domain_begin[g + 1]);
                 }
             }
         }
@@ -505,6 +511,7 @@ TEST(Sweep, LinkDomainsFollowTheLayout) {
         w.add_body(test::lattice_cube(16, 0.1f, {0, 0, 0}, 4.096f, 1e-5f));  // 4 slabs: 14% cross
         EXPECT_EQ(domains(w), (std::pair<std::uint16_t, std::uint16_t>{2, 1}));  // its one cut too small to split
         expect_valid_link_layout(w);
+        EXPECT_EQ(w.internal_state().domain_begin, (std::vector<std::uint32_t>{0, 2048, 4096}));  // cut evenly
         EXPECT_GT(links_in_sevens(w), w.link_count() / 4);  // rows of 15 links
         w.add_body(test::lattice_cube(10, 0.1f, {3, 0, 0}, 1.0f, 1e-5f));
         expect_valid_link_layout(w);

@@ -81,7 +81,7 @@ void remove_old_frames(const fs::path& dir) {
 int cmd_render(int argc, char** argv) {
     std::string scene_file, out_text, strip, width_text, height_text, every_text, duration_text, mp4, camera_text, fov_text,
         follow, slow_text, view_text = "auto", colour_text = "auto";
-    bool quiet = false, dots = false;
+    bool quiet = false, dots = false, debug_draw = false;
     // --mp4 takes a file only when the next word names one (ends in .mp4): `--mp4 SCENE` stays a flag.
     const std::string default_mp4 = "\x01render.mp4";
     std::vector<std::string> words(argv, argv + argc);
@@ -115,6 +115,7 @@ int cmd_render(int argc, char** argv) {
                    "auto: cage surfaces tinted by link strain (red stretched, blue compressed); strain: render "
                    "meshes too; plain: none")
         ->type_name("auto|strain|plain");
+    app.add_flag("--debug-draw", debug_draw, "World::debug_draw over the scene: links by strain, contacts, collider outlines");
     app.add_flag("--quiet", quiet, "no progress lines");
     for (CLI::Option* o : app.get_options()) o->multi_option_policy(CLI::MultiOptionPolicy::TakeLast);
     const NeedsMessages needs = {{"--out", "--out needs a directory"},          {"--strip", "--strip needs a file name"},
@@ -221,6 +222,7 @@ int cmd_render(int argc, char** argv) {
 
     render::Renderer renderer;
     render::DrawOptions options;
+    options.debug = debug_draw;
     if (dots) options.surface = false, options.particles = true, options.links = true;
     options.strain_colours = colour_text != "plain";
     options.skin_strain = colour_text == "strain";
@@ -234,6 +236,7 @@ int cmd_render(int argc, char** argv) {
         target->bind();
         renderer.add_world(world, view->skins(), options);
         renderer.add_broken_links(world, view->broken(), options);
+        renderer.add_debug(world, options);
         renderer.render(camera, width, height, options.background);
         const image::Image picture = target->read();
         if (!image::write_png(frame_path(frames_dir, f), picture)) {

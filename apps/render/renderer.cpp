@@ -461,9 +461,33 @@ CageSurface* Renderer::surface_of(const World& world, std::size_t body) {
     return c.surface ? &*c.surface : nullptr;
 }
 
+namespace {
+Rgba rgba(DebugColour c) {
+    const auto byte = [](float v) { return std::uint8_t(std::lround(255 * std::clamp(v, 0.0f, 1.0f))); };
+    return {byte(c.r), byte(c.g), byte(c.b), byte(c.a)};
+}
+}  // namespace
+
+void Renderer::line(Vec3 from, Vec3 to, DebugColour colour) { line(from, to, rgba(colour)); }
+void Renderer::point(Vec3 at, float radius, DebugColour colour) { point(at, radius, rgba(colour)); }
+void Renderer::triangle(Vec3 a, Vec3 b, Vec3 c, DebugColour colour) {
+    const Vec3 n = normalize(cross(b - a, c - a));
+    triangle(a, b, c, n, n, n, rgba(colour));
+}
+
 void Renderer::add_contacts(const World& world, const DrawOptions& o) {
-    if (!o.contacts) return;
-    for (const ContactPoint& c : world.contacts()) line(c.position, c.position + c.normal * 0.05f, {40, 170, 60, 255});
+    if (!o.contacts || o.debug) return;  // the debug picture has them
+    DebugDrawSettings only;
+    only.links = only.particles = only.surfaces = only.colliders = false;
+    world.debug_draw(*this, only);
+}
+
+void Renderer::add_debug(const World& world, const DrawOptions& o) {
+    if (!o.debug) return;
+    DebugDrawSettings ds;
+    ds.surfaces = false;  // the scene's own surfaces and skins are drawn already
+    ds.full_strain = o.strain_full;
+    world.debug_draw(*this, ds);
 }
 
 void Renderer::add_broken_links(const World& world, std::span<const std::pair<std::size_t, Link>> broken,
@@ -481,8 +505,8 @@ void Renderer::add_broken_links(const World& world, std::span<const std::pair<st
         const float len = length(b - a), end_length = std::min(0.3f * len, 2.0f * world.body_settings(world.body_at(body)).radius);
         if (!(len > 0)) continue;
         const Vec3 d = (b - a) / len * end_length;
-        line(a, a + d, {20, 20, 20, 255});
-        line(b, b - d, {20, 20, 20, 255});
+        line(a, a + d, Rgba{20, 20, 20, 255});
+        line(b, b - d, Rgba{20, 20, 20, 255});
     }
 }
 

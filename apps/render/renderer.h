@@ -1,7 +1,8 @@
 // The OpenGL 3.3 core renderer shared by pbdeform-viewer and `pbdeform render`.
-// Immediate mode, like the DebugDraw interface of docs/design.md: callers queue triangles,
-// lines and particle spheres (or a whole World with add_world), render() draws the queue
-// into the bound framebuffer and clears it. Needs a current GL 3.3+ core context.
+// Immediate mode: callers queue triangles, lines and particle spheres (or a whole World with
+// add_world), render() draws the queue into the bound framebuffer and clears it. It is also
+// the library's DebugRenderer, so World::debug_draw draws into the same queue (add_debug).
+// Needs a current GL 3.3+ core context.
 #pragma once
 
 #include <cstdint>
@@ -30,6 +31,7 @@ struct DrawOptions {
     bool skin_strain = false;      // skins tinted by their particles' link strain too
     bool broken_links = true;      // torn stubs where links broke (add_broken_links)
     bool contacts = false;         // contact normals of the last substep (add_contacts)
+    bool debug = false;            // World::debug_draw over the scene: links by strain, contacts, collider outlines
     float strain_full = 0.05f;     // |strain| drawn in the full colour
     float particle_scale = 0.4f;   // sphere radius / contact radius
     bool colliders = true;
@@ -42,7 +44,7 @@ Rgba strain_colour(float strain, float full);
 // A distinct colour per body index.
 Rgba body_colour(std::size_t index);
 
-class Renderer {
+class Renderer : public DebugRenderer {
 public:
     Renderer();  // compiles the shaders; throws std::runtime_error on a GL error
     ~Renderer();
@@ -58,6 +60,10 @@ public:
                      std::span<const std::uint32_t> indices, Rgba colour, float full);
     void line(Vec3 a, Vec3 b, Rgba colour);
     void point(Vec3 p, float radius, Rgba colour);  // shaded sphere impostor
+    // DebugRenderer: what World::debug_draw hands over, queued like the rest (flat-shaded triangles).
+    void line(Vec3 from, Vec3 to, DebugColour colour) override;
+    void point(Vec3 at, float radius, DebugColour colour) override;
+    void triangle(Vec3 a, Vec3 b, Vec3 c, DebugColour colour) override;
     void sphere(Vec3 centre, float radius, Rgba colour);
     void box(Vec3 centre, Vec3 half_extents, Quat rotation, Rgba colour);
     void capsule(Vec3 a, Vec3 b, float radius, Rgba colour);
@@ -72,8 +78,10 @@ public:
     // each particle toward the other, so a tear shows as a gap.
     void add_broken_links(const World& world, std::span<const std::pair<std::size_t, Link>> broken,
                           const DrawOptions& options);
-    // A short green line along each contact's normal, from the particle's centre.
+    // The contacts' normals, from the particles' centres (World::debug_draw's contacts).
     void add_contacts(const World& world, const DrawOptions& options);
+    // World::debug_draw's links, contacts and collider outlines, when options.debug.
+    void add_debug(const World& world, const DrawOptions& options);
 
     // Draws the queue into the bound framebuffer, viewport (0, 0, width, height).
     void render(const Camera& camera, int width, int height, Rgba background);

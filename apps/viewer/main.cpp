@@ -350,6 +350,7 @@ struct Viewer {
             ImGui::Checkbox("broken links", &options.broken_links);
             ImGui::SameLine();
             ImGui::Checkbox("contacts", &options.contacts);
+            ImGui::Checkbox("debug draw (World::debug_draw)", &options.debug);
             ImGui::SameLine();
             ImGui::Checkbox("colliders", &options.colliders);
             ImGui::SameLine();
@@ -470,10 +471,11 @@ int main(int argc, char** argv) {
             renderer.add_world(v.view->world(), v.view->skins(), v.options);
             renderer.add_broken_links(v.view->world(), v.view->broken(), v.options);
             renderer.add_contacts(v.view->world(), v.options);
+            renderer.add_debug(v.view->world(), v.options);
             if (v.grab) {
                 const Vec3 p = v.view->world().position(v.grab->body, v.grab->particle);
-                renderer.line(p, v.grab->target, {250, 200, 0, 255});
-                renderer.point(v.grab->target, 0.5f * v.view->world().body_settings(v.grab->body).radius, {250, 200, 0, 255});
+                renderer.line(p, v.grab->target, render::Rgba{250, 200, 0, 255});
+                renderer.point(v.grab->target, 0.5f * v.view->world().body_settings(v.grab->body).radius, render::Rgba{250, 200, 0, 255});
             }
             glBindFramebuffer(GL_FRAMEBUFFER, 0);
             renderer.render(v.camera, fb_w, fb_h, v.options.background);

@@ -187,6 +187,22 @@ public:
         return out;
     }
 
+    py::list contact_events() const {
+        std::vector<pbd_contact_event> ev(pbd_world_contact_event_count(w_));
+        check(pbd_world_contact_events(w_, ev.data(), std::uint32_t(ev.size())));
+        static const char* const kinds[] = {"began", "persisted", "ended"};
+        py::list out;
+        for (const auto& e : ev) {
+            py::dict d;
+            d["collider"] = collider_index(e.collider), d["body"] = index_of(e.body), d["kind"] = kinds[e.kind % 3];
+            d["point"] = py::make_tuple(e.point[0], e.point[1], e.point[2]);
+            d["impulse"] = py::make_tuple(e.impulse[0], e.impulse[1], e.impulse[2]);
+            d["approach_speed"] = e.approach_speed;
+            out.append(d);
+        }
+        return out;
+    }
+
     void remove_body(const py::object& which) { check(pbd_body_remove(w_, body(which))); }
     void remove_collider(std::uint32_t i) {
         check(pbd_collider_remove(w_, collider(i)));
@@ -207,6 +223,7 @@ private:
     }
     // A body handle's place in the world's order (the index positions() takes).
     std::uint32_t index_of(pbd_body b) const { return std::uint32_t(b & 0xFFFFFFFFu); }
+    std::uint32_t collider_index(pbd_collider c) const { return std::uint32_t(c & 0xFFFFFFFFu); }
 
     pbd_world* w_;
 };
@@ -243,6 +260,9 @@ PYBIND11_MODULE(pbdeform, m) {
         .def("save_snapshot", &PyWorld::save_snapshot)
         .def("restore_snapshot", &PyWorld::restore_snapshot, py::arg("snapshot"))
         .def("events", &PyWorld::events, "Link events of the last step: (time, body index, link, kind).")
+        .def("contact_events", &PyWorld::contact_events,
+             "Soft body / collider pairs in touch in the last step: dicts of collider, body (indices), kind "
+             "('began', 'persisted', 'ended'), point, impulse (N s), approach_speed (m/s).")
         .def_property_readonly("body_names", &PyWorld::body_names)
         .def_property_readonly("body_count", &PyWorld::body_count)
         .def_property_readonly("collider_count", &PyWorld::collider_count)

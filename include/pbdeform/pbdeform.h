@@ -234,6 +234,18 @@ typedef struct pbd_link_event {
 PBD_API uint32_t pbd_world_event_count(const pbd_world* w);
 PBD_API int pbd_world_events(const pbd_world* w, pbd_link_event* events, uint32_t count);
 
+/* A soft body and a collider in touch during the last step, one per pair (World::contact_events). */
+typedef struct pbd_contact_event {
+    pbd_collider collider;
+    pbd_body body;
+    float point[3];       /* the contacts' points weighted by their impulses */
+    float impulse[3];     /* what the collider gave the body over the step (N s) */
+    float approach_speed; /* the fastest a particle closed on the collider as it touched (m/s) */
+    uint32_t kind;        /* 0: began, 1: persisted, 2: ended (point and impulse zero) */
+} pbd_contact_event;
+PBD_API uint32_t pbd_world_contact_event_count(const pbd_world* w);
+PBD_API int pbd_world_contact_events(const pbd_world* w, pbd_contact_event* events, uint32_t count);
+
 #ifdef __cplusplus
 }
 #endif

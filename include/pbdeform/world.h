@@ -52,6 +52,19 @@ struct LinkEvent {
     Kind kind{};
 };
 
+// A soft body and a collider in touch during the last step, one per pair: what a game plays an
+// impact sound from, sparks, damage. began: touching now, not in the step before; persisted:
+// in both; ended: in the step before, not now (point and impulse zero).
+struct ContactEvent {
+    enum class Kind : std::uint8_t { began, persisted, ended };
+    Kind kind{};
+    ColliderId collider{};
+    BodyId body{};
+    Vec3 point{};    // where the collider pushed, the contacts' points weighted by their impulses
+    Vec3 impulse{};  // what the collider gave the body over the step (N s), bounces included
+    float approach_speed = 0;  // the fastest a particle closed on the collider as it touched (m/s)
+};
+
 // A contact of the last substep, for drawing and debugging.
 struct ContactPoint {
     Vec3 position{};  // the particle's centre
@@ -175,6 +188,9 @@ public:
     std::size_t broken_link_count() const;
     // Events of the last step() (cleared when the next one starts).
     const std::vector<LinkEvent>& events() const;
+    // One per soft body and collider touching in the last step or the one before, in order of
+    // collider then body creation (cleared when the next step starts).
+    const std::vector<ContactEvent>& contact_events() const;
     // The particle contacts of the last substep (fixed and moving colliders).
     std::vector<ContactPoint> contacts() const;
     std::size_t contact_count() const;

@@ -663,6 +663,25 @@ int pbd_world_ray_cast(const pbd_world* w, const float origin[3], const float di
     return st != PBD_OK ? st : hit_status;
 }
 
+uint32_t pbd_world_contact_event_count(const pbd_world* w) {
+    return guarded("pbd_world_contact_event_count", 0u,
+                   [&] { return uint32_t(checked(w, "pbd_world_contact_event_count").world.contact_events().size()); });
+}
+int pbd_world_contact_events(const pbd_world* w, pbd_contact_event* events, uint32_t count) {
+    return status_of("pbd_world_contact_events", [&] {
+        const auto& ev = checked(w, "pbd_world_contact_events").world.contact_events();
+        if (ev.empty()) return;
+        nonnull(events, "pbd_world_contact_events", "events");
+        check_buffer(count, ev.size(), "pbd_world_contact_events");
+        for (std::size_t i = 0; i < ev.size(); ++i) {
+            pbd_contact_event& e = events[i];
+            e.collider = handle_of(ev[i].collider), e.body = handle_of(ev[i].body);
+            put(e.point, ev[i].point), put(e.impulse, ev[i].impulse);
+            e.approach_speed = ev[i].approach_speed, e.kind = std::uint32_t(ev[i].kind);
+        }
+    });
+}
+
 uint32_t pbd_world_event_count(const pbd_world* w) {
     return guarded("pbd_world_event_count", 0u, [&] { return uint32_t(checked(w, "pbd_world_event_count").world.events().size()); });
 }

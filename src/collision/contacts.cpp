@@ -208,6 +208,7 @@ void solve_contacts(P4* x, const P4* x_prev, const Vec3* v, const ParticleMateri
                       mix_restitution(mat.restitution[body], c.restitution), {}};
             }
             k->normal = s.normal;
+            k->collider = std::uint32_t(&c - colliders.data());
             k->depth += depth;
             Vec3 correction = s.normal * depth;
             // Coulomb friction at position level (Macklin et al. 2014): undo this substep's

@@ -22,6 +22,7 @@ struct Contact {
     float vn_before;  // normal velocity before the solve, for restitution
     float friction, restitution;
     Vec3 friction_applied;  // tangential correction friction made so far this substep
+    std::uint32_t collider = 0;  // the fixed collider that set the normal (index into the solve's list)
 };
 
 struct ParticleMaterial {

@@ -404,6 +404,7 @@ void solve_particles_rigid(P4* x, const P4* x_prev, const Vec3* v, const Particl
             const float lambda = depth / (wp + wb);
             add_xyz(p, n * (wp * lambda));
             apply_position_impulse(b, n * -lambda, arm);
+            scratch.tally.add(mat.body[i], n * lambda, pos);
             const float mu = mix_friction(mat.friction[mat.body[i]], b.shape.friction);
             if (steps == 1 && mu > 0) {
                 Vec3 rel = diff(p, x_prev[i]) - point_displacement(b, arm);
@@ -415,6 +416,7 @@ void solve_particles_rigid(P4* x, const P4* x_prev, const Vec3* v, const Particl
                     float lt = std::min(len / wt, mu * lambda);
                     add_xyz(p, t * -(wp * lt));
                     apply_position_impulse(b, t * lt, arm);
+                    scratch.tally.add(mat.body[i], t * -lt, pos);
                 }
             }
             if (record && scratch.slot[i] < 0) {

@@ -75,7 +75,26 @@ void solve_rigid_fixed(Rigid& b, std::uint32_t index, const std::vector<Collider
 // Particles [begin, end) against one moving rigid, two-way. A body that moves more than
 // half a particle radius in the substep is marched along its path in steps that short, so a
 // fast projectile pushes what lies in its path instead of jumping past it.
+// What the contacts of one solve gave each soft body (by body slot), for contact events:
+// position impulses (kg m; over the substep h, N s) and their points weighted by magnitude.
+// Empty vectors: nothing is tallied.
+struct BodyTally {
+    std::vector<Vec3> impulse, point;
+    std::vector<float> weight;
+    std::vector<float> approach;  // the fastest closing speed along a contact's normal (m/s)
+    void add(std::uint32_t body, Vec3 j, Vec3 at) {
+        if (weight.empty()) return;
+        const float w = length(j);
+        impulse[body] += j, point[body] += at * w, weight[body] += w;
+    }
+    void closing(std::uint32_t body, float speed) {
+        if (!approach.empty() && speed > approach[body]) approach[body] = speed;
+    }
+    void resize(std::size_t bodies) { impulse.resize(bodies), point.resize(bodies), weight.resize(bodies), approach.resize(bodies); }
+};
+
 struct ParticleRigidScratch {
+    BodyTally tally;  // the particles' sphere contacts with the rigid being solved
     std::vector<std::uint32_t> candidates;
     std::vector<std::int32_t> slot;  // per particle: index into the contact list, -1 none
     // Candidates found in parallel pieces: piece j of the particle range [0, n) writes from

@@ -156,8 +156,14 @@ struct Solver {
                 if (x[p].w > 0) add_xyz(x[p], dir * (s.patch_phi[e] * scale));
             }
         };
+        if (ctx.tally) {
+            const P4* xp = ctx.x_prev;
+            const Vec3 moved = diff(x[ia], xp[ia]) * q.u + diff(x[ib], xp[ib]) * q.v + diff(x[ic], xp[ic]) * q.w;
+            ctx.tally->closing(s.body[f], dot(moved - point_moved(b, arm), n) / ctx.h);
+        }
         push(n, -lambda);  // n points out of the face, toward the rigid
         apply_position_impulse(b, n * lambda, arm);
+        if (ctx.tally) ctx.tally->add(s.body[f], n * -lambda, b.position() + arm);
         const ParticleMaterial& mat = ctx.mat;
         const float mu = mix_friction(mat.friction[mat.body[ia]], b.shape.friction);
         if (!friction || !(mu > 0)) return;
@@ -173,6 +179,7 @@ struct Solver {
         const float lt = std::min(len / wt, mu * lambda);
         push(t, -lt);
         apply_position_impulse(b, t * lt, arm);
+        if (ctx.tally) ctx.tally->add(s.body[f], t * -lt, b.position() + arm);
     }
 
     // Point feature p (relative to the centre) of radius rad against face f: its deepest

@@ -69,6 +69,7 @@ struct SoftContext {
     const std::uint32_t* adj;
     float h;
     bool reverse;  // take the faces in reverse order (every other substep)
+    BodyTally* tally = nullptr;  // what the faces' bodies took, when not null
 };
 
 // The faces within reach of b's swept bounds, then b marched along its substep's travel

@@ -70,6 +70,7 @@ void World::remove_body(BodyId id) {
     std::erase_if(s.attachments, [&](const State::Attachment& a) { return shift(a.particle) == UINT32_MAX; });
     for (auto& a : s.attachments) a.particle = shift(a.particle);
     std::erase_if(s.events, [&](const LinkEvent& e) { return e.body.index == id.index; });
+    s.forget_touching(false, id.index);
     s.materials.remove_body(id.index, first, count, s.x.size());
 
     // The slot stays as an empty record; later bodies move down.
@@ -111,6 +112,7 @@ void World::remove_collider(ColliderId id) {
     for (std::size_t k = 0; k < s.collider_slot.size(); ++k)
         if (k != c && !s.collider_removed[k] && s.collider_slot[k].rigid == slot.rigid && s.collider_slot[k].index > slot.index)
             --s.collider_slot[k].index;
+    s.forget_touching(true, std::uint32_t(c));
     s.collider_generation[c] = next_generation(s.collider_generation[c]);
     s.collider_removed[c] = 1;
     s.collider_settings[c] = ColliderSettings{};

@@ -99,6 +99,8 @@ struct Decoded {
     std::vector<float> creep_rate;
     float creep_h = -1;
     std::vector<LinkEvent> events;
+    std::vector<ContactEvent> contact_events;
+    std::vector<std::uint64_t> touching;
     struct Body {
         std::vector<std::uint32_t> link_slot;
         std::vector<std::uint8_t> link_broken;
@@ -163,6 +165,7 @@ std::vector<std::byte> World::save_snapshot() const {
     w.put_vec(s.pins.target);
     w.put_vec(s.creep_rate), w.put(s.creep_h);
     w.put_vec(s.events);
+    w.put_vec(s.contact_events), w.put_vec(s.touching);
     for (const auto& b : s.bodies) w.put_vec(b.link_slot), w.put_vec(b.link_broken), w.put(b.broken_count);
     w.put_vec(s.body_damping_factor);
     w.put_vec(s.fixed), w.put_vec(s.rigids);
@@ -280,6 +283,17 @@ void World::restore_snapshot(std::span<const std::byte> snapshot) {
     d.events = rd.get_vec<LinkEvent>();
     for (const LinkEvent& e : d.events)
         if (e.body.index >= s.bodies.size() || e.kind != LinkEvent::Kind::broke) refuse("invalid event");
+    d.contact_events = rd.get_vec<ContactEvent>(), d.touching = rd.get_vec<std::uint64_t>();
+    const auto live_pair = [&](std::uint32_t collider, std::uint32_t body) {
+        return collider < s.collider_settings.size() && !s.collider_removed[collider] && body < s.bodies.size() &&
+               !s.bodies[body].removed;
+    };
+    for (const ContactEvent& e : d.contact_events)
+        if (!live_pair(e.collider.index, e.body.index) || std::uint8_t(e.kind) > std::uint8_t(ContactEvent::Kind::ended))
+            refuse("invalid contact event");
+    for (std::size_t k = 0; k < d.touching.size(); ++k)
+        if (!live_pair(std::uint32_t(d.touching[k] >> 32), std::uint32_t(d.touching[k])) || (k > 0 && d.touching[k] <= d.touching[k - 1]))
+            refuse("invalid contact pairs");
     d.bodies.resize(s.bodies.size());
     std::vector<std::uint8_t> slot_used(link_slots, 0);
     std::size_t intact = 0;
@@ -358,6 +372,9 @@ void World::restore_snapshot(std::span<const std::byte> snapshot) {
     s.pins.target = std::move(d.pin_target);
     s.creep_rate = std::move(d.creep_rate), s.creep_h = d.creep_h;
     s.events = std::move(d.events);
+    s.contact_events = std::move(d.contact_events), s.touching = std::move(d.touching);
+    for (ContactEvent& e : s.contact_events)
+        e.body.generation = s.bodies[e.body.index].generation, e.collider.generation = s.collider_generation[e.collider.index];
     for (std::size_t bi = 0; bi < s.bodies.size(); ++bi) {
         s.bodies[bi].link_slot = std::move(d.bodies[bi].link_slot);
         s.bodies[bi].link_broken = std::move(d.bodies[bi].link_broken);

@@ -711,6 +711,8 @@ void World::State::run_stage(const core::Stage& stage, std::size_t piece, std::s
         solve_rigid_surface(r);  // the closed surfaces first, then the particles as spheres
         collision::solve_particles_rigid(x.data(), x_prev.data(), v.data(), mat, rigids[r], r, 0, n, min_radius,
                                          rigid_scratch, rigid_contacts, first, !scanned);
+        take_tally(surface_tally, rigid_slot[r]);
+        take_tally(rigid_scratch.tally, rigid_slot[r]);
         if (!collision::rigid_pairs_possible(rigids)) {
             collision::solve_rigid_fixed(rigids[r], r, fixed, h, rigid_contacts, first);
         } else if (r + 1 == rigids.size()) {
@@ -770,8 +772,11 @@ void World::State::run_stage(const core::Stage& stage, std::size_t piece, std::s
             if (c.particle >= 0) take(std::size_t(c.particle));
         const float g = length(settings.gravity);
         for (auto& b : rigids) collision::update_velocity(b, h);
+        tally_contacts(0);
         collision::contact_velocities(v.data(), contacts, h, g);
+        tally_contacts(1);
         collision::rigid_contact_velocities(rigids, v.data(), x.data(), rigid_contacts, h, g);
+        tally_contacts(2);
         collision::rigid_pair_velocities(rigids, rigid_pair_contacts, h, g);
         set_link_origins();  // for the next substep's prediction, which enters the link frame
         ++substep_counter;
@@ -1031,6 +1036,7 @@ void World::step(float dt) {
     } stepping{s.stepping};
     s.timings = {};
     s.events.clear();
+    s.begin_contact_events();
     for (auto& b : s.rigids)
         for (double* a : {b.jp, b.ap, b.jv, b.av}) a[0] = a[1] = a[2] = 0;
     const float h = dt / float(s.settings.substeps);
@@ -1072,6 +1078,7 @@ void World::step(float dt) {
     const auto t0 = std::chrono::steady_clock::now();
     core::run_stages(*s.exec, s.schedule.data(), s.schedule.size(), s, t0, s.waits, s.settings.adaptive_threads);
     s.step_interrupted = false;
+    s.end_contact_events();
     for (auto& b : s.rigids) collision::reach_target(b);
     double before = 0;
     for (const core::Stage& st : s.schedule) {

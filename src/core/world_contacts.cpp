@@ -25,7 +25,7 @@ void World::State::solve_rigid_surface(std::size_t r) {
     if (surface.empty()) return;
     const collision::ParticleMaterial mat{radius.data(), body_of.data(), body_friction.data(), body_restitution.data()};
     const collision::SoftContext ctx{x.data(), x_prev.data(), mass.data(), mat, adj_begin.data(), adj.data(), step_h,
-                                     (substep_counter & 1) != 0};
+                                     (substep_counter & 1) != 0, &surface_tally};
     collision::solve_rigid_surface(ctx, rigids[r], surface, min_radius);
 }
 
@@ -35,7 +35,7 @@ void World::State::solve_fixed_surface() {
     if (!surface.any_holes) return;
     const collision::ParticleMaterial mat{radius.data(), body_of.data(), body_friction.data(), body_restitution.data()};
     const collision::SoftContext ctx{x.data(), x_prev.data(), mass.data(), mat, adj_begin.data(), adj.data(), step_h,
-                                     (substep_counter & 1) != 0};
+                                     (substep_counter & 1) != 0, &surface_tally};
     bool measured = false;
     for (const collision::ColliderRt& c : fixed) {
         if (c.type != collision::ShapeType::sphere && c.type != collision::ShapeType::box && c.type != collision::ShapeType::capsule)
@@ -52,6 +52,7 @@ void World::State::solve_fixed_surface() {
         // collider touches, and then by less than the reach the candidates are taken with.
         if (!measured) collision::measure_bodies(ctx, surface), measured = true;
         collision::solve_rigid_surface(ctx, still, surface, min_radius, true);
+        take_tally(surface_tally, fixed_slot[std::size_t(&c - fixed.data())]);
     }
 }
 

@@ -107,6 +107,27 @@ struct World::State {
     };
     std::vector<Attachment> attachments;
 
+    // Contact events (core/contact_events.cpp): per step, what each collider gave each body.
+    struct PairTally {
+        std::uint32_t collider, body;  // slots
+        Vec3 impulse, point;           // N s; point: sum of |impulse| x contact point
+        float weight, approach;
+    };
+    std::vector<PairTally> pair_tally;
+    std::vector<std::uint64_t> touching;  // collider slot << 32 | body slot, ascending: last step's pairs
+    std::vector<std::uint32_t> rigid_slot, fixed_slot;  // moving / fixed collider index -> collider slot
+    std::vector<Vec3> contact_v_before;  // per contact of the substep's lists, for the bounces' impulses
+    collision::BodyTally surface_tally;  // what surface contacts gave each body in one solve
+    std::vector<ContactEvent> contact_events;
+    void begin_contact_events();
+    PairTally& pair(std::uint32_t collider, std::uint32_t body);
+    void take_tally(collision::BodyTally& tally, std::uint32_t collider);
+    // 0: before the bounces (position corrections against fixed colliders), 1: after the fixed
+    // colliders' bounces, 2: after the moving ones'.
+    void tally_contacts(int phase);
+    void end_contact_events();
+    void forget_touching(bool collider, std::uint32_t slot);  // a removed collider's or body's pairs
+
     // Permanent deformation: creep rates per link slot and exp(-rate h) cached for one h.
     bool any_plasticity = false;
     std::vector<float> creep_rate;

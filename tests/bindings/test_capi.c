@@ -82,6 +82,8 @@ static void misuse(pbd_world* w, pbd_body good_body, pbd_body bad_body, pbd_coll
         REFUSED(pbd_world_ray_cast(w, origin, dir, 10, &hit), PBD_ERROR_INVALID_ARGUMENT);
         ZERO(pbd_world_event_count(w));
         REFUSED(pbd_world_events(w, &ev, 1), PBD_ERROR_INVALID_ARGUMENT);
+        ZERO(pbd_world_contact_event_count(w));
+        REFUSED(pbd_world_contact_events(w, NULL, 1), PBD_ERROR_INVALID_ARGUMENT);
         ZERO(pbd_body_add_lattice(w, NULL));
         ZERO(pbd_body_add_mesh_cage(w, NULL));
         ZERO(pbd_body_add_particles(w, NULL));
@@ -295,6 +297,19 @@ int main(int argc, char** argv) {
             CHECK(pos[0] == target[0] && pos[1] == target[1] && pos[2] == target[2]);
             CHECK(pbd_collider_impulse(k, pusher, lin, ang) == PBD_OK);
             if (f == 16) CHECK(lin[0] < 0); /* the first frame of contact: the cube pushes back */
+            {
+                /* The pusher's contact event: what it gave the cube, the opposite of what it took. */
+                pbd_contact_event ce[4];
+                const uint32_t n = pbd_world_contact_event_count(k);
+                uint32_t i;
+                CHECK(n <= 4 && pbd_world_contact_events(k, ce, 4) == PBD_OK);
+                if (n > 0) REFUSED(pbd_world_contact_events(k, ce, n - 1), PBD_ERROR_BUFFER_TOO_SMALL);
+                for (i = 0; i < n && i < 4; ++i) {
+                    if (ce[i].collider != pusher || ce[i].kind == 2) continue;
+                    CHECK(ce[i].body == box && ce[i].impulse[0] > 0);
+                    CHECK(fabsf(ce[i].impulse[0] + lin[0]) <= 1e-3f * fabsf(lin[0]) + 1e-6f);
+                }
+            }
         }
         CHECK(pbd_body_center_of_mass(k, box, com1) == PBD_OK);
         CHECK(com1[0] > com0[0] + 0.01f);

@@ -118,6 +118,19 @@ class Api(unittest.TestCase):
         self.assertIsNone(self.world.ray_cast((c[0] + 100, c[1] + 10, c[2]), (0, -1, 0)))
 
 
+    def test_contact_events_carry_the_landing(self):
+        # The cube falls onto the ball and the ground: each pair begins once it touches, and what
+        # still touches at the end carries the cube's weight.
+        kinds = []
+        for _ in range(120):
+            self.world.step()
+            kinds += [e["kind"] for e in self.world.contact_events() if e["body"] == 0]
+        self.assertIn("began", kinds)
+        self.assertGreaterEqual(kinds.count("began"), kinds.count("ended") + 1)
+        resting = [e for e in self.world.contact_events() if e["kind"] == "persisted"]
+        self.assertTrue(resting)
+        self.assertGreater(sum(e["impulse"][1] for e in resting), 0)
+
     def test_removal(self):
         self.world.remove_body("cube")
         self.assertEqual(self.world.body_count, 0)
