@@ -118,18 +118,23 @@ class Api(unittest.TestCase):
         self.assertIsNone(self.world.ray_cast((c[0] + 100, c[1] + 10, c[2]), (0, -1, 0)))
 
 
-    def test_contact_events_carry_the_landing(self):
-        # The cube falls onto the ball and the ground: each pair begins once it touches, and what
-        # still touches at the end carries the cube's weight.
-        kinds = []
+    def test_contact_events_follow_each_touch(self):
+        # The cube drops onto the ball, then bounces on the ground: each pair's events run
+        # began, persisted..., ended, and the ground pushes up.
+        state = {}
         for _ in range(120):
             self.world.step()
-            kinds += [e["kind"] for e in self.world.contact_events() if e["body"] == 0]
-        self.assertIn("began", kinds)
-        self.assertGreaterEqual(kinds.count("began"), kinds.count("ended") + 1)
-        resting = [e for e in self.world.contact_events() if e["kind"] == "persisted"]
-        self.assertTrue(resting)
-        self.assertGreater(sum(e["impulse"][1] for e in resting), 0)
+            for e in self.world.contact_events():
+                before = state.get(e["collider"], "ended")
+                if e["kind"] == "began":
+                    self.assertEqual(before, "ended")
+                else:
+                    self.assertIn(before, ("began", "persisted"))
+                state[e["collider"]] = e["kind"]
+                if e["collider"] == 0 and e["kind"] != "ended":
+                    self.assertGreater(e["impulse"][1], 0)
+        self.assertIn(0, state)
+        self.assertIn(1, state)
 
     def test_removal(self):
         self.world.remove_body("cube")
