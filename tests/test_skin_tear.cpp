@@ -391,14 +391,15 @@ TEST(SkinTear, BreaksWithinTheReserveAllocateNothing) {
     EXPECT_EQ(skin.pieces()->piece_count(), 2u);
 }
 
-// The example wall shot through by its projectile, with a render mesh: many pieces (loose
+// The example wall shot through by its projectile, with its render mesh: many pieces (loose
 // particles and chunks) and no render triangle stretched past 3x on any frame.
 TEST(SkinTear, TheBreakableWallShotThroughKeepsEveryTriangleShort) {
     auto loaded = io::load_scene(PBDEFORM_SOURCE_DIR "/examples/breakable_wall.json");
     ASSERT_TRUE(loaded.ok());
     World world = io::make_world(*loaded.scene);
     const BodyId wall = world.body_at(0);
-    const Mesh mesh = box_mesh({-0.6f, 0.025f, -0.05f}, {0.6f, 0.825f, 0.05f}, 4);
+    ASSERT_TRUE(loaded.scene->skins[0] && loaded.scene->skins[0]->settings.tear);
+    const Mesh& mesh = loaded.scene->skins[0]->mesh;  // meshes/wall.obj: 2.5 cm squares
     // Converged rotations on the tumbling debris (a fast spin outruns 4 warm-started iterations).
     Skin skin(mesh, world, wall, {.rotation_iterations = 16, .tear = true});
     Skin plain(mesh, world, wall, {.rotation_iterations = 16});

@@ -550,6 +550,13 @@ int cmd_run(int argc, char** argv) {
         std::cerr << scene_name << ": /bodies: --gltf needs a body with \"skin\", found none\n";
         return kBadInput;
     }
+    // Morph targets move a fixed mesh; a tearing skin's triangles change as it tears.
+    for (std::size_t b = 0; b < skins.size() && !a.gltf.empty(); ++b)
+        if (skins[b] && skins[b]->settings().tear) {
+            std::cerr << scene_name << ": /bodies/" << b << "/skin/tear: --gltf cannot carry a tearing skin (its triangles "
+                      << "change as it tears); write OBJ frames with --obj-every K, each with that frame's triangles\n";
+            return kBadInput;
+        }
     const long gltf_every = a.obj_every > 0 ? a.obj_every : 1;
     if (!a.gltf.empty()) {
         const long glb_frames = (frames - start_frame) / gltf_every + 1;

@@ -248,7 +248,7 @@ std::string read_node(Reader& r, const json& x, const std::string& p) {
 
 void read_skin(Reader& r, const json& x, const std::string& p, const std::filesystem::path& base_dir,
                std::optional<SkinDesc>& skin) {
-    if (!r.object(x, p, {{"mesh", "node", "max_influences", "method", "rotation_iterations"}})) return;
+    if (!r.object(x, p, {{"mesh", "node", "max_influences", "method", "rotation_iterations", "tear"}})) return;
     const std::string node = read_node(r, x, p);
     const std::size_t errors_before = r.error_count();
     SkinDesc d;
@@ -267,6 +267,10 @@ void read_skin(Reader& r, const json& x, const std::string& p, const std::filesy
     r.optional(x, p, "rotation_iterations", [&](const json& m, const std::string& q) {
         if (auto n = r.integer(m, q, "an integer in 0..100", [](auto k) { return k >= 0 && k <= 100; }))
             d.settings.rotation_iterations = int(*n);
+    });
+    r.optional(x, p, "tear", [&](const json& m, const std::string& q) {
+        if (!m.is_boolean()) return r.error(q, "expected true or false, found " + describe(m));
+        d.settings.tear = m.get<bool>();
     });
     if (r.error_count() == errors_before) skin = std::move(d);
 }
