@@ -1,4 +1,4 @@
-// Skinning costs: binding, per-frame update, particle-frame rotation extraction.
+// Skinning costs: binding, per-frame update, particle-frame rotation extraction, tearing.
 // Scene: a 16^3 particle lattice over [-0.5, 0.5]^3 with 26-neighbour links, and a
 // rounded-box render mesh of about 100k vertices over it.
 #include <benchmark/benchmark.h>
@@ -173,6 +173,77 @@ void BM_ExtractRotationScalar(benchmark::State& state) {
                                                             benchmark::Counter::kInvert);
 }
 BENCHMARK(BM_ExtractRotationScalar)->Arg(4)->Arg(10)->Unit(benchmark::kMicrosecond);
+
+// Tearing: the lattice cut in two at x = 0 (the 2,116 links across it snap).
+std::vector<std::uint32_t> cut_links(const Scene& s) {
+    std::vector<std::uint32_t> cut;
+    for (std::uint32_t l = 0; l < s.links.size(); ++l)
+        if ((s.rest[s.links[l][0]].x < 0) != (s.rest[s.links[l][1]].x < 0)) cut.push_back(l);
+    return cut;
+}
+
+Skin untorn_skin() {
+    const Scene& s = scene();
+    Skin k(s.mesh, s.rest, s.links, {.max_influences = 4, .tear = true});
+    k.update(s.pose[0]);
+    return k;
+}
+
+// Arg 0: the tearing alone (break_links: pieces, bindings, triangles); 1: break_links and the
+// update that follows. A skin bound afresh per iteration, outside the timing.
+void BM_TearAfterBreak(benchmark::State& state) {
+    const Scene& s = scene();
+    const std::vector<std::uint32_t> cut = cut_links(s);
+    std::size_t copies = 0;
+    for (auto _ : state) {
+        state.PauseTiming();
+        Skin skin = untorn_skin();
+        state.ResumeTiming();
+        skin.break_links(cut);
+        if (state.range(0) == 1) skin.update(s.pose[1]);
+        benchmark::DoNotOptimize(skin.positions().data());
+        state.PauseTiming();
+        copies = skin.vertex_count() - skin.rest_vertex_count();
+        state.ResumeTiming();
+    }
+    state.SetLabel(state.range(0) == 0 ? "break_links" : "break_links + update");
+    state.counters["links_cut"] = double(cut.size());
+    state.counters["copies"] = double(copies);
+}
+BENCHMARK(BM_TearAfterBreak)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
+
+// What a skin without tearing would do instead: bind the whole mesh again to the links left,
+// then update (and its mesh would still be one piece).
+void BM_RebindAfterBreak(benchmark::State& state) {
+    const Scene& s = scene();
+    const std::vector<std::uint32_t> cut = cut_links(s);
+    std::vector<std::array<uint32_t, 2>> left;
+    for (std::uint32_t l = 0, c = 0; l < s.links.size(); ++l)
+        if (c < cut.size() && cut[c] == l) ++c;
+        else left.push_back(s.links[l]);
+    for (auto _ : state) {
+        Skin skin(s.mesh, s.rest, left, {.max_influences = 4});
+        skin.update(s.pose[1]);
+        benchmark::DoNotOptimize(skin.positions().data());
+    }
+}
+BENCHMARK(BM_RebindAfterBreak)->Unit(benchmark::kMillisecond);
+
+// A torn skin's update once nothing more breaks, against the same skin untorn: the copies cost
+// their vertices' blend, nothing else.
+void BM_TornSkinUpdate(benchmark::State& state) {
+    const Scene& s = scene();
+    Skin skin = untorn_skin();
+    if (state.range(0) == 1) skin.break_links(cut_links(s));
+    int frame = 0;
+    for (auto _ : state) {
+        skin.update(s.pose[++frame & 1]);
+        benchmark::DoNotOptimize(skin.positions().data());
+    }
+    state.SetLabel(state.range(0) == 1 ? "torn in two" : "untorn");
+    state.counters["vertices"] = double(skin.vertex_count());
+}
+BENCHMARK(BM_TornSkinUpdate)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 

@@ -73,6 +73,7 @@ public:
 
 private:
     void label_from_scratch();
+    void reserve_scratch();
     // Races searches from a and b over intact links; returns 0 when they meet, 1 when a's side
     // ran out first (its particles are queue_a_[0, visited)), 2 when b's did.
     int race(std::uint32_t a, std::uint32_t b, std::uint32_t& visited);

@@ -81,7 +81,8 @@ public:
     // normals and uvs) and mesh().indices changes, keeping its size: spans and pointers into
     // positions(), normals(), mesh() and the influence arrays are valid until the next
     // update, tear or break_links. Room for half the rest mesh's vertices again is reserved at
-    // binding; past that a break allocates, updates without new breaks never do.
+    // binding (a copy of the Skin at its first break); past that a break allocates, updates
+    // without new breaks never do.
     //
     // update(world, body) calls tear(world, body) first. tear follows World::broken_links;
     // break_links snaps links by index into the binding's links (for update(particles)). Both
@@ -151,6 +152,7 @@ private:
         ~TearBox() = default;
     };
     void init_tear(const Mesh& rest_mesh, std::span<const std::array<uint32_t, 2>> links);
+    void reserve_room();
     void follow_pieces();
     void restore_binding();
     bool together(std::uint32_t a, std::uint32_t b) const;

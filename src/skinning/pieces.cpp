@@ -38,12 +38,18 @@ Pieces::Pieces(std::size_t particle_count, std::span<const Link> links) : link_e
     mark_.assign(np, 0);
     queue_a_.resize(np);
     queue_b_.resize(np);
-    seeds_.reserve(2 * links.size());
-    fresh_.reserve(links.size());
-    events_.reserve(np);
-    moved_.reserve(np);
-    snapped_.reserve(links.size());
+    reserve_scratch();
     label_from_scratch();
+}
+
+// Also at a copy's first break (a copy keeps sizes, not capacities).
+void Pieces::reserve_scratch() {
+    if (seeds_.capacity() >= 2 * link_end_.size() && moved_.capacity() >= piece_.size()) return;
+    seeds_.reserve(2 * link_end_.size());
+    fresh_.reserve(link_end_.size());
+    events_.reserve(piece_.size());
+    moved_.reserve(piece_.size());
+    snapped_.reserve(link_end_.size());
 }
 
 Pieces::Pieces(const World& world, BodyId body)
@@ -132,6 +138,7 @@ bool Pieces::break_links(std::span<const std::uint32_t> links) {
     for (std::uint32_t l : links)
         if (l >= link_end_.size())
             invalid("break_links: link " + std::to_string(l) + " out of range (" + std::to_string(link_end_.size()) + " links)");
+    reserve_scratch();
     events_.clear();
     moved_.clear();
     seeds_.clear();
@@ -183,11 +190,13 @@ bool Pieces::update(const World& world, BodyId body) {
         invalid("update: the body has " + std::to_string(np) + " particles and " + std::to_string(nl) +
                 " links, the pieces were made for " + std::to_string(piece_.size()) + " and " +
                 std::to_string(link_end_.size()));
+    const std::size_t broken = world.broken_link_count(body);
+    if (broken == broken_count_ && events_.empty() && snapped_.empty() && !restarted_) return false;
+    reserve_scratch();
     events_.clear();
     moved_.clear();
     snapped_.clear();
     restarted_ = false;
-    const std::size_t broken = world.broken_link_count(body);
     if (broken == broken_count_) return false;
     world.broken_links(body, world_broken_);
     bool healed = false;

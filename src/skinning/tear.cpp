@@ -31,6 +31,10 @@ struct Skin::Tear {
     std::vector<std::uint32_t> link_entry;      // 2 per link: its entries in neighbour_ (none: self-link)
     std::vector<Float4> orig_direction;         // neighbour_direction_ before any break
     std::vector<std::uint32_t> rest_degree, degree;  // per particle: links at rest, intact now
+    std::vector<std::uint32_t> sorted_neighbour, sorted_link;  // Pieces' CSR, each range sorted by neighbour
+    // Per rest vertex: its influences, or its triangles' anchors, hold a pair the cage never
+    // linked directly (they move together only while in one piece).
+    std::vector<std::uint8_t> loose;
     // Copies: vertex rest_vertices + c is copy c of rest vertex copy_source[c], moving with
     // particle copy_side[c] (none: free).
     std::vector<std::uint32_t> copy_source, copy_side, copy_next, copy_uses;
@@ -40,9 +44,10 @@ struct Skin::Tear {
     std::vector<std::uint8_t> is_rebound;
     std::vector<std::uint32_t> free_copies;
     // Scratch, sized at binding.
-    std::vector<std::uint32_t> particle_mark, vertex_mark, triangle_mark, touched_vertices, touched_triangles,
+    std::vector<std::uint32_t> particle_mark, end_mark, vertex_mark, triangle_mark, touched_vertices, touched_triangles,
         released;
     std::uint32_t stamp = 0;
+    std::size_t max_degree = 0;
     std::vector<std::uint32_t> candidates;
     std::vector<float> candidate_d2;
     std::vector<std::uint32_t> order;
@@ -51,6 +56,7 @@ struct Skin::Tear {
     std::uint32_t next_stamp() {
         if (stamp >= UINT32_MAX - 4) {
             std::fill(particle_mark.begin(), particle_mark.end(), 0u);
+            std::fill(end_mark.begin(), end_mark.end(), 0u);
             std::fill(vertex_mark.begin(), vertex_mark.end(), 0u);
             std::fill(triangle_mark.begin(), triangle_mark.end(), 0u);
             stamp = 0;
@@ -128,24 +134,63 @@ void Skin::init_tear(const Mesh& rest_mesh, std::span<const std::array<uint32_t,
                 t.link_entry[2 * l + 1] = fill[links[l][1]]++;
             }
     }
+    {
+        const auto nb = t.pieces.neighbour_particle();
+        const auto nl = t.pieces.neighbour_link();
+        std::vector<std::pair<std::uint32_t, std::uint32_t>> range;
+        t.sorted_neighbour.resize(nb.size());
+        t.sorted_link.resize(nb.size());
+        for (std::uint32_t i = 0; i < np; ++i) {
+            range.clear();
+            for (std::uint32_t e = t.pieces.neighbour_begin(i); e < t.pieces.neighbour_begin(i + 1); ++e) range.push_back({nb[e], nl[e]});
+            std::sort(range.begin(), range.end());
+            for (std::size_t j = 0; j < range.size(); ++j) {
+                t.sorted_neighbour[t.pieces.neighbour_begin(i) + j] = range[j].first;
+                t.sorted_link[t.pieces.neighbour_begin(i) + j] = range[j].second;
+            }
+        }
+    }
+    {
+        const auto linked = [&](std::uint32_t a, std::uint32_t b) {
+            const std::uint32_t* first = t.sorted_neighbour.data() + t.pieces.neighbour_begin(a);
+            const std::uint32_t* last = t.sorted_neighbour.data() + t.pieces.neighbour_begin(a + 1);
+            return a == b || std::binary_search(first, last, b);
+        };
+        t.loose.assign(nv, 0);
+        for (std::size_t v = 0; v < nv; ++v)
+            for (std::size_t s = 0; s < k && !t.loose[v]; ++s)
+                for (std::size_t r = 0; r < s; ++r)
+                    if (influence_weight_[v * k + s] > 0 && influence_weight_[v * k + r] > 0 &&
+                        !linked(influence_particle_[v * k + s], influence_particle_[v * k + r]))
+                        t.loose[v] = 1;
+        for (std::size_t i = 0; i + 2 < rest_mesh.indices.size(); i += 3) {
+            const std::uint32_t* c = &rest_mesh.indices[i];
+            if (!linked(t.anchor[c[0]], t.anchor[c[1]]) || !linked(t.anchor[c[0]], t.anchor[c[2]]) ||
+                !linked(t.anchor[c[1]], t.anchor[c[2]]))
+                t.loose[c[0]] = t.loose[c[1]] = t.loose[c[2]] = 1;
+        }
+    }
     t.rest_degree.resize(np);
     for (std::size_t i = 0; i < np; ++i) t.rest_degree[i] = neighbour_begin_[i + 1] - neighbour_begin_[i];
     t.degree = t.rest_degree;
     t.first_copy.assign(nv, none);
     t.is_rebound.assign(nv, 0);
-    t.rebound.reserve(nv);
     t.particle_mark.assign(np, 0);
+    t.end_mark.assign(np, 0);
     t.vertex_mark.assign(nv, 0);
     t.triangle_mark.assign(nt, 0);
-    t.touched_vertices.reserve(nv);
-    t.touched_triangles.reserve(nt);
     // Candidates of a binding: a particle, its link neighbours and k influences.
-    std::size_t degree = 0;
-    for (std::size_t i = 0; i < np; ++i) degree = std::max<std::size_t>(degree, neighbour_begin_[i + 1] - neighbour_begin_[i]);
-    t.candidates.reserve(degree + k + 1);
-    t.candidate_d2.reserve(degree + k + 1);
-    t.order.reserve(degree + k + 1);
+    for (std::size_t i = 0; i < np; ++i) t.max_degree = std::max<std::size_t>(t.max_degree, neighbour_begin_[i + 1] - neighbour_begin_[i]);
+    reserve_room();
+}
+
+// Room for nv / 2 + 64 copies; also at a copy's first break (copying a Skin keeps the sizes of
+// its arrays, not their capacities).
+void Skin::reserve_room() {
+    Tear& t = *tear_.p;
+    const std::size_t nv = rest_vertices_, k = t.k, nt = t.rest_indices.size() / 3;
     const std::size_t room = nv + nv / 2 + 64;
+    if (influence_particle_.capacity() >= room * k && t.released.capacity() >= 3 * nt) return;
     t.copy_source.reserve(room - nv);
     t.copy_side.reserve(room - nv);
     t.copy_next.reserve(room - nv);
@@ -153,6 +198,12 @@ void Skin::init_tear(const Mesh& rest_mesh, std::span<const std::array<uint32_t,
     t.copy_stale.reserve(room - nv);
     t.free_copies.reserve(room - nv);
     t.released.reserve(3 * nt);
+    t.touched_vertices.reserve(nv);
+    t.touched_triangles.reserve(nt);
+    t.rebound.reserve(nv);
+    t.candidates.reserve(t.max_degree + k + 1);
+    t.candidate_d2.reserve(t.max_degree + k + 1);
+    t.order.reserve(t.max_degree + k + 1);
     influence_particle_.reserve(room * k);
     influence_weight_.reserve(room * k);
     influence_offset_.reserve(room * k);
@@ -212,24 +263,28 @@ bool Skin::together(std::uint32_t a, std::uint32_t b) const {
     if (a == b) return true;
     const auto framed = [&](std::uint32_t p) { return t.degree[p] >= std::min(min_framed_links, t.rest_degree[p]); };
     if (!framed(a) || !framed(b)) return false;
-    const auto nb = t.pieces.neighbour_particle();
-    const auto nl = t.pieces.neighbour_link();
+    // a's neighbours sorted by index (with their links), searched by halving.
+    const std::uint32_t* first = t.sorted_neighbour.data() + t.pieces.neighbour_begin(a);
+    const std::uint32_t* last = t.sorted_neighbour.data() + t.pieces.neighbour_begin(a + 1);
+    const std::uint32_t* e = std::lower_bound(first, last, b);
     bool linked = false;
-    for (std::uint32_t e = t.pieces.neighbour_begin(a); e < t.pieces.neighbour_begin(a + 1); ++e)
-        if (nb[e] == b) {
-            if (!t.pieces.link_broken(nl[e])) return true;
-            linked = true;
-        }
+    for (; e != last && *e == b; ++e) {
+        if (!t.pieces.link_broken(t.sorted_link[std::size_t(e - t.sorted_neighbour.data())])) return true;
+        linked = true;
+    }
     return !linked && t.pieces.piece_of()[a] == t.pieces.piece_of()[b];
 }
 
 // Whether every particle vertex v weighs on moves with every one w weighs on.
 bool Skin::consistent(std::size_t v, std::size_t w) const {
     const std::size_t k = tear_.p->k;
+    if (v == w) return true;
     for (std::size_t s = 0; s < k; ++s) {
         if (!(influence_weight_[v * k + s] > 0)) continue;
+        const std::uint32_t p = influence_particle_[v * k + s];
         for (std::size_t r = 0; r < k; ++r)
-            if (influence_weight_[w * k + r] > 0 && !together(influence_particle_[v * k + s], influence_particle_[w * k + r]))
+            if (influence_weight_[w * k + r] > 0 && influence_particle_[w * k + r] != p &&
+                !together(p, influence_particle_[w * k + r]))
                 return false;
     }
     return true;
@@ -345,6 +400,7 @@ std::uint32_t Skin::copy_for(std::uint32_t source, std::uint32_t side) {
 }
 
 void Skin::follow_pieces() {
+    reserve_room();
     Tear& t = *tear_.p;
     const Pieces& pieces = t.pieces;
     const std::size_t nv = rest_vertices_, k = t.k;
@@ -358,7 +414,8 @@ void Skin::follow_pieces() {
             }
 
     // Touched: the ends of the links that snapped and the particles that changed piece; then the
-    // vertices bound to them (as made, or as bound again since), and the sources of copies so bound.
+    // vertices bound to them (as made, or as bound again since), and the sources of copies so
+    // bound. Only the snapped links' ends count where the cage linked every pair directly.
     const std::uint32_t touched = t.next_stamp();
     const auto touch_particle = [&](std::uint32_t p) { t.particle_mark[p] = touched; };
     for (std::uint32_t l : pieces.snapped()) touch_particle(pieces.links()[l][0]), touch_particle(pieces.links()[l][1]);
@@ -373,13 +430,20 @@ void Skin::follow_pieces() {
             if (influence_weight_[v * k + s] > 0 && t.particle_mark[influence_particle_[v * k + s]] == touched) return true;
         return false;
     };
+    // Each end once (an end of several snapped links carries the same vertices).
+    const std::uint32_t ends = t.next_stamp();
     for (std::uint32_t l : pieces.snapped())
         for (int end = 0; end < 2; ++end) {
             const std::uint32_t p = pieces.links()[l][std::size_t(end)];
+            if (t.end_mark[p] == ends) continue;
+            t.end_mark[p] = ends;
             for (std::uint32_t e = t.pv_begin[p]; e < t.pv_begin[p + 1]; ++e) touch(t.pv[e]);
         }
+    // A particle that changed piece matters only where two particles move together for being in
+    // one piece.
     for (std::uint32_t p : pieces.moved())
-        for (std::uint32_t e = t.pv_begin[p]; e < t.pv_begin[p + 1]; ++e) touch(t.pv[e]);
+        for (std::uint32_t e = t.pv_begin[p]; e < t.pv_begin[p + 1]; ++e)
+            if (t.loose[t.pv[e]] || pieces.restarted()) touch(t.pv[e]);
     for (std::uint32_t v : t.rebound)
         if (touches(v)) touch(v);
     for (std::size_t c = 0; c < t.copy_source.size(); ++c)
