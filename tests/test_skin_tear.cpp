@@ -6,7 +6,12 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <string>
 #include <numeric>
 #include <set>
 #include <vector>
@@ -400,9 +405,8 @@ TEST(SkinTear, TheBreakableWallShotThroughKeepsEveryTriangleShort) {
     const BodyId wall = world.body_at(0);
     ASSERT_TRUE(loaded.scene->skins[0] && loaded.scene->skins[0]->settings.tear);
     const Mesh& mesh = loaded.scene->skins[0]->mesh;  // meshes/wall.obj: 2.5 cm squares
-    // Converged rotations on the tumbling debris (a fast spin outruns 4 warm-started iterations).
-    Skin skin(mesh, world, wall, {.rotation_iterations = 16, .tear = true});
-    Skin plain(mesh, world, wall, {.rotation_iterations = 16});
+    Skin skin(mesh, world, wall, loaded.scene->skins[0]->settings);
+    Skin plain(mesh, world, wall);
     float worst = 0, worst_plain = 0;
     std::size_t events = 0;
     for (int f = 0; f < 60; ++f) {
@@ -414,6 +418,9 @@ TEST(SkinTear, TheBreakableWallShotThroughKeepsEveryTriangleShort) {
         worst = std::max(worst, worst_stretch(skin, mesh));
         worst_plain = std::max(worst_plain, worst_stretch(plain, mesh));
     }
+    std::printf("[ info     ] wall: %zu links broke, %zu pieces, %zu vertices (%zu rest); worst stretch %.2f (plain %.2f)\n",
+                world.broken_link_count(wall), skin.pieces()->piece_count(), skin.vertex_count(), mesh.positions.size(),
+                double(worst), double(worst_plain));
     EXPECT_GT(world.broken_link_count(wall), 400u);
     EXPECT_GT(skin.pieces()->piece_count(), 10u);
     EXPECT_EQ(events + 1, skin.pieces()->piece_count());
@@ -443,6 +450,51 @@ TEST(SkinTear, ACopyTearsOnItsOwnAndARestoreStartsAgain) {
     EXPECT_EQ(copy.mesh().indices, s.mesh.indices);
     ASSERT_EQ(copy.vertex_count(), fresh.vertex_count());
     EXPECT_EQ(0, std::memcmp(copy.positions().data(), fresh.positions().data(), fresh.vertex_count() * sizeof(Vec3)));
+}
+
+TEST(SkinTear, TheSceneKeyTakesABoolean) {
+    const std::string base = R"({"bodies": [{"name": "b", "lattice": {"min": [0, 0, 0], "max": [0.5, 0.5, 0.5], "spacing": 0.25},
+        "skin": {"mesh": "meshes/wall.obj", "tear": TEAR}}]})";
+    const auto with = [&](const std::string& v) {
+        std::string t = base;
+        t.replace(t.find("TEAR"), 4, v);
+        return io::parse_scene(t, "scene.json", PBDEFORM_SOURCE_DIR "/examples");
+    };
+    const auto on = with("true");
+    ASSERT_TRUE(on.ok());
+    EXPECT_TRUE(on.scene->skins[0]->settings.tear);
+    const auto bad = with("1");
+    ASSERT_FALSE(bad.ok());
+    EXPECT_NE(bad.errors[0].find("/bodies/0/skin/tear: expected true or false"), std::string::npos) << bad.errors[0];
+}
+
+// --gltf moves one mesh by morph targets; a tearing skin's triangles change, so it is refused
+// before anything is written, and the OBJ frames carry each frame's own triangles.
+TEST(SkinTear, TheCommandWritesTornObjFramesAndRefusesAGlb) {
+    if (std::string(PBDEFORM_CLI).empty()) GTEST_SKIP() << "built without the command";
+    const std::filesystem::path dir = std::filesystem::temp_directory_path() / "pbdeform_skin_tear_cli";
+    std::filesystem::remove_all(dir);
+    const std::string scene = PBDEFORM_SOURCE_DIR "/examples/breakable_wall.json";
+    const std::string glb = std::string(PBDEFORM_CLI) + " run " + scene + " --out " + (dir / "glb").string() +
+                            " --gltf " + (dir / "wall.glb").string() + " --quiet 2>" + (dir.parent_path() / "pbdeform_skin_tear.log").string();
+    const int rc = std::system(glb.c_str());
+    ASSERT_TRUE(WIFEXITED(rc));
+    EXPECT_EQ(WEXITSTATUS(rc), 2);
+    EXPECT_FALSE(std::filesystem::exists(dir / "wall.glb"));
+    const std::string run = std::string(PBDEFORM_CLI) + " run " + scene + " --out " + dir.string() +
+                            " --duration 0.6 --obj-every 36 --quiet";
+    ASSERT_EQ(std::system(run.c_str()), 0);
+    const auto faces_and_vertices = [&](const char* name) {
+        std::ifstream in(dir / "frames" / name);
+        std::size_t v = 0, f = 0;
+        for (std::string line; std::getline(in, line);) v += line.rfind("v ", 0) == 0, f += line.rfind("f ", 0) == 0;
+        return std::array<std::size_t, 2>{v, f};
+    };
+    const auto before = faces_and_vertices("00000.obj"), after = faces_and_vertices("00036.obj");
+    EXPECT_EQ(before[0], 4054u);
+    EXPECT_GT(after[0], before[0]);   // the copies along the cracks
+    EXPECT_EQ(after[1], before[1]);  // as many triangles, some on copies
+    std::filesystem::remove_all(dir);
 }
 
 TEST(SkinTear, BadInputThrows) {
