@@ -4,8 +4,8 @@
 # block squashes under another and springs back.
 # Writes the run (summary.json, final.json, stats.csv, OBJ frames, a .glb), the chart
 # (stats.png), and, where the renderer is built, the strip (strip.png: before, impact,
-# after, end; close.png: the crate up close), a video (showcase.mp4, three times slower than
-# real time) and every frame.
+# after, end; close.png: the crate up close; wall.png: the breakable wall's mesh torn by a
+# shot), a video (showcase.mp4, three times slower than real time) and every frame.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup.sh
@@ -26,6 +26,10 @@ if [ "$rc" -eq 0 ]; then
   build/pbdeform render "$scene" --out "$out/close" --every 1000 --view contact --strip "$out/close.png" --quiet
   echo "demo: before, impact, after and end: $out/strip.png (the crate up close: $out/close.png)"
   echo "demo: the video: $out/showcase.mp4 (every frame: $out/render/frames/)"
+  # The breakable wall shot through, from the side the projectile leaves: its render mesh tears.
+  build/pbdeform render examples/breakable_wall.json --out "$out/wall" --duration 0.7 --every 6 \
+    --camera 0.9,0.8,1.4,0.1,0.42,0 --fov 40 --strip "$out/wall.png" --quiet
+  echo "demo: the wall before and after the shot, its mesh torn: $out/wall.png (every 6th frame: $out/wall/frames/)"
 elif [ "$rc" -ne 2 ]; then
   exit "$rc"
 fi
