@@ -8,6 +8,7 @@
 #include <random>
 #include <vector>
 
+#include "collision/surface_contacts.h"
 #include "core/world_state.h"
 #include "pbdeform/executor.h"
 #include "pbdeform/world.h"
@@ -93,6 +94,41 @@ TEST(LayoutUpdate, RemovedBodyLeavesTheOthersBitForBit) {
         for (int f = 0; f < 30; ++f) removed.step(kDt), kept.step(kDt);
         expect_same_bits(removed, removed.body_at(0), kept, kept.body_at(0), "the body before the removed one");
         expect_same_bits(removed, removed.body_at(1), kept, kept.body_at(2), "the body after it (its indices moved)");
+    }
+}
+
+TEST(LayoutUpdate, RemovedBodysSurfaceLeavesTheOthersAsBuiltFromScratch) {
+    // The soft surfaces rigid bodies meet: after a removal, the same faces, particle rows and
+    // per-body runs as a surface built from the bodies left.
+    World w;
+    std::vector<BodySettings> bodies;
+    for (int k = 0; k < 4; ++k) bodies.push_back(lattice_cube(3 + k, 0.1f, {float(k), 0.3f, 0}, 1, 1e-5f));
+    w.add_bodies(bodies);
+    w.add_body(lattice_cube(4, 0.1f, {5, 0.3f, 0}, 1, 1e-5f));
+    for (int gone : {1, 3, 0}) {
+        w.remove_body(w.body_at(std::size_t(gone) % w.body_count()));
+        const World::State& s = w.internal_state();
+        std::vector<collision::SurfaceBody> list;
+        for (const auto& b : s.bodies)
+            list.push_back({b.first, b.settings.cage.surface, b.settings.cage.positions, b.settings.link_compliance,
+                            b.count > 0 ? b.mass / float(b.count) : 0.0f, b.settings.radius});
+        collision::SoftSurface fresh;
+        collision::build_surface(fresh, list, s.x.size());
+        const collision::SoftSurface& now = s.surface;
+        EXPECT_EQ(now.a, fresh.a);
+        EXPECT_EQ(now.b, fresh.b);
+        EXPECT_EQ(now.c, fresh.c);
+        EXPECT_EQ(now.body, fresh.body);
+        EXPECT_EQ(now.two_sided, fresh.two_sided);
+        EXPECT_EQ(now.vertices, fresh.vertices);
+        EXPECT_EQ(now.vert_begin, fresh.vert_begin);
+        EXPECT_EQ(now.vert_face, fresh.vert_face);
+        EXPECT_EQ(now.body_vert, fresh.body_vert);
+        EXPECT_EQ(now.body_wave, fresh.body_wave);
+        EXPECT_EQ(now.body_holes, fresh.body_holes);
+        EXPECT_EQ(now.face_stamp.size(), fresh.face_stamp.size());
+        EXPECT_EQ(now.particle_stamp.size(), fresh.particle_stamp.size());
+        EXPECT_GE(now.reach, fresh.reach);
     }
 }
 

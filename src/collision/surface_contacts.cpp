@@ -357,6 +357,36 @@ void append_surface(SoftSurface& s, const SurfaceBody& sb, std::size_t particles
     if (nf > 0) s.patch_particle.reserve(kArena), s.patch_phi.reserve(kArena);
 }
 
+void drop_surface(SoftSurface& s, std::uint32_t body, std::uint32_t first, std::uint32_t count) {
+    if (body + 1 >= s.body_vert.size()) return;
+    const std::uint32_t end = first + count;
+    // The body's faces are one run (bodies append theirs in order).
+    const std::size_t nf = s.a.size();
+    std::size_t f0 = 0;
+    while (f0 < nf && s.body[f0] < body) ++f0;
+    std::size_t f1 = f0;
+    while (f1 < nf && s.body[f1] == body) ++f1;
+    const auto faces_out = [&](auto& v) { v.erase(v.begin() + std::ptrdiff_t(f0), v.begin() + std::ptrdiff_t(f1)); };
+    faces_out(s.a), faces_out(s.b), faces_out(s.c), faces_out(s.body), faces_out(s.two_sided);
+    faces_out(s.face_stamp), faces_out(s.patch_at);
+    for (std::size_t f = f0; f < s.a.size(); ++f) s.a[f] -= count, s.b[f] -= count, s.c[f] -= count;
+    // Its surface particles, and their rows of the particle -> faces map.
+    const std::uint32_t v0 = s.body_vert[body], v1 = s.body_vert[body + 1];
+    s.vertices.erase(s.vertices.begin() + v0, s.vertices.begin() + v1);
+    for (std::size_t k = v0; k < s.vertices.size(); ++k) s.vertices[k] -= count;
+    for (std::size_t b = body + 1; b < s.body_vert.size(); ++b) s.body_vert[b] -= v1 - v0;
+    const std::uint32_t e0 = s.vert_begin[first], e1 = s.vert_begin[end];
+    s.vert_face.erase(s.vert_face.begin() + e0, s.vert_face.begin() + e1);
+    const auto faces_gone = std::uint32_t(f1 - f0);
+    for (std::size_t k = e0; k < s.vert_face.size(); ++k) s.vert_face[k] -= faces_gone;
+    for (std::size_t i = end; i < s.vert_begin.size(); ++i) s.vert_begin[i] -= e1 - e0;
+    s.vert_begin.erase(s.vert_begin.begin() + first + 1, s.vert_begin.begin() + end + 1);
+    if (s.particle_stamp.size() >= end) s.particle_stamp.erase(s.particle_stamp.begin() + first, s.particle_stamp.begin() + end);
+    if (s.a.empty()) s.particle_stamp.clear();
+    s.body_wave[body] = 0, s.body_holes[body] = 0, s.body_lo[body] = s.body_hi[body] = {};
+    s.any_holes = std::find(s.body_holes.begin(), s.body_holes.end(), std::uint8_t(1)) != s.body_holes.end();
+}
+
 void measure_bodies(const SoftContext& ctx, SoftSurface& s) {
     for (std::size_t bi = 0; bi + 1 < s.body_vert.size(); ++bi) {
         if (!s.body_holes[bi]) continue;

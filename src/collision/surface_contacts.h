@@ -59,6 +59,10 @@ struct SurfaceBody {
 void build_surface(SoftSurface& s, std::span<const SurfaceBody> bodies, std::size_t particles);
 // Adds one more body, whose particles run from the last one's end to `particles`.
 void append_surface(SoftSurface& s, const SurfaceBody& body, std::size_t particles);
+// Takes body `body`'s faces out (its particles [first, first + count) leave the store, the later
+// ones move down); its slot stays, empty, as build_surface makes a removed body's. The reach
+// stays the longest edge of any body so far: a longer reach only gathers more candidates.
+void drop_surface(SoftSurface& s, std::uint32_t body, std::uint32_t first, std::uint32_t count);
 
 struct SoftContext {
     P4* x;

@@ -91,7 +91,7 @@ void World::remove_body(BodyId id) {
         s.min_radius = any ? std::min(s.min_radius, b.settings.radius) : b.settings.radius;
         any = true;
     }
-    s.rebuild_surface();
+    collision::drop_surface(s.surface, id.index, first, count);
 #ifndef NDEBUG
     s.check_layout();
 #endif
