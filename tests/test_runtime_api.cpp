@@ -2,7 +2,9 @@
 // casts, spawn poses, user data, ids of another World, reads into caller buffers.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <span>
 #include <stdexcept>
 #include <string>
@@ -404,4 +406,33 @@ TEST(RuntimeApi, OneAssetSkinsEveryPlacedInstance) {
         mesh_bounds(mesh, mlo, mhi);
         EXPECT_NEAR(length(hi - lo) / length(mhi - mlo), 1.0f, 0.35f);  // a turned box's bounds differ
     }
+}
+
+TEST(RuntimeApi, SkinCopiesShareTheBindingUntilOneTears) {
+    // An asset's instances: copies of one bound Skin read the same binding arrays; one that
+    // tears takes its own, and the others (and the asset) are left as they were.
+    const Cage c = cage::lattice({-0.4f, 0, 0}, {0.4f, 0.2f, 0.2f}, 0.05f);
+    const Mesh mesh = make_rounded_box({0.4f, 0.1f, 0.1f}, 0.02f, 6);
+    Mesh placed = mesh;
+    for (Vec3& p : placed.positions) p += Vec3{0, 0.1f, 0.1f};
+    const Skin asset(placed, c.positions, c.links, {.tear = true});
+    Skin torn = asset, kept = asset;
+    EXPECT_EQ(torn.influence_particles().data(), asset.influence_particles().data());
+    EXPECT_EQ(kept.influence_offsets().data(), asset.influence_offsets().data());
+    std::vector<std::uint32_t> cut;
+    for (std::uint32_t l = 0; l < c.links.size(); ++l)
+        if ((c.positions[c.links[l][0]].x < -0.01f) != (c.positions[c.links[l][1]].x < -0.01f)) cut.push_back(l);
+    torn.break_links(cut);
+    ASSERT_EQ(torn.pieces()->piece_count(), 2u);
+    EXPECT_NE(torn.influence_particles().data(), asset.influence_particles().data());
+    EXPECT_EQ(kept.influence_particles().data(), asset.influence_particles().data());
+    // The others skin exactly as a Skin bound afresh.
+    Skin fresh(placed, c.positions, c.links, {.tear = true});
+    ASSERT_EQ(kept.vertex_count(), fresh.vertex_count());
+    EXPECT_TRUE(std::equal(kept.influence_particles().begin(), kept.influence_particles().end(), fresh.influence_particles().begin()));
+    std::vector<Vec3> x = c.positions;
+    for (Vec3& p : x) p = Vec3{p.x, p.y + 0.3f * p.x * p.x, p.z};  // a bend
+    for (int i = 0; i < 3; ++i) kept.update(x), fresh.update(x), torn.update(x);
+    EXPECT_EQ(0, std::memcmp(kept.positions().data(), fresh.positions().data(), fresh.vertex_count() * sizeof(Vec3)));
+    EXPECT_GT(torn.vertex_count(), fresh.vertex_count());
 }

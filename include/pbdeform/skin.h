@@ -19,6 +19,33 @@
 
 namespace pbdeform {
 
+namespace detail {
+// An array a Skin shares with its copies, so one binding skins every instance of an asset:
+// reads cost nothing, and the first write to a shared one (a copy that tears) copies it.
+template <class T>
+class SharedArray {
+public:
+    SharedArray() : p_(std::make_shared<std::vector<T>>()) {}
+    const std::vector<T>& get() const { return *p_; }
+    std::vector<T>& mut() {
+        if (p_.use_count() > 1) p_ = std::make_shared<std::vector<T>>(*p_);
+        return *p_;
+    }
+    std::size_t size() const { return p_->size(); }
+    bool empty() const { return p_->empty(); }
+    std::size_t capacity() const { return p_->capacity(); }
+    const T* data() const { return p_->data(); }
+    const T& operator[](std::size_t i) const { return (*p_)[i]; }
+    auto begin() const { return p_->cbegin(); }
+    auto end() const { return p_->cend(); }
+    operator std::span<const T>() const { return *p_; }
+    bool shares_with(const SharedArray& o) const { return p_ == o.p_; }
+
+private:
+    std::shared_ptr<std::vector<T>> p_;
+};
+}  // namespace detail
+
 struct SkinSettings {
     int max_influences = 4;  // 1..8 particles per vertex
     enum class Method { linear, dual_quaternion } method = Method::linear;
@@ -167,23 +194,23 @@ private:
     SkinSettings settings_;
     int k_ = 0;
     std::vector<Vec3> read_buffer_;  // update(world, body)'s copy of the particles
-    std::vector<Vec3> rest_particles_;
+    detail::SharedArray<Vec3> rest_particles_;
     // Link neighbourhoods (CSR): neighbours of i are [neighbour_begin_[i], neighbour_begin_[i+1]).
-    std::vector<uint32_t> neighbour_begin_;
-    std::vector<uint32_t> neighbour_;
+    detail::SharedArray<uint32_t> neighbour_begin_;
+    detail::SharedArray<uint32_t> neighbour_;
     struct alignas(16) Float4 {
         float v[4];
     };
     // Per neighbour entry: (X_j - X_i) / |X_j - X_i| and, in lane 3, 1 / |X_j - X_i| (all 0
     // for coincident particles).
-    std::vector<Float4> neighbour_direction_;
+    detail::SharedArray<Float4> neighbour_direction_;
 
-    std::vector<uint32_t> influence_particle_;
-    std::vector<float> influence_weight_;
-    std::vector<Vec3> influence_offset_;
+    detail::SharedArray<uint32_t> influence_particle_;
+    detail::SharedArray<float> influence_weight_;
+    detail::SharedArray<Vec3> influence_offset_;
     Vec3 rest_centre_;                  // C: the rest particles' mean
-    std::vector<Vec3> rest_positions_;  // of the mesh, minus C
-    std::vector<Vec3> rest_normals_;
+    detail::SharedArray<Vec3> rest_positions_;  // of the mesh, minus C
+    detail::SharedArray<Vec3> rest_normals_;
 
     std::vector<Mat3> frames_;     // scratch: A_i
     std::vector<Quat> rotations_;  // per particle, kept between updates as the warm start

@@ -273,42 +273,48 @@ Skin::Skin(const Mesh& rest_mesh, std::span<const Vec3> rest_particles,
     for (const Vec3& n : rest_mesh.normals)
         if (!is_finite(n)) invalid("non-finite mesh normal");
 
-    rest_particles_.assign(rest_particles.begin(), rest_particles.end());
-    read_buffer_.resize(rest_particles_.size());
+    // The binding, built in place: a new Skin's arrays are its own (copies share them).
+    auto &rp = rest_particles_.mut(), &rpos = rest_positions_.mut(), &rnor = rest_normals_.mut();
+    auto &nb = neighbour_begin_.mut(), &nbr = neighbour_.mut(), &ip = influence_particle_.mut();
+    auto& nd = neighbour_direction_.mut();
+    auto& iw = influence_weight_.mut();
+    auto& io = influence_offset_.mut();
+    rp.assign(rest_particles.begin(), rest_particles.end());
+    read_buffer_.resize(rp.size());
 
     // Neighbourhoods, both directions of every link; a self-link carries no direction.
-    neighbour_begin_.assign(np + 1, 0);
+    nb.assign(np + 1, 0);
     for (const auto& l : links)
         if (l[0] != l[1]) {
-            ++neighbour_begin_[l[0] + 1];
-            ++neighbour_begin_[l[1] + 1];
+            ++nb[l[0] + 1];
+            ++nb[l[1] + 1];
         }
-    for (std::size_t i = 0; i < np; ++i) neighbour_begin_[i + 1] += neighbour_begin_[i];
-    neighbour_.resize(neighbour_begin_[np]);
-    std::vector<uint32_t> fill(neighbour_begin_.begin(), neighbour_begin_.end() - 1);
+    for (std::size_t i = 0; i < np; ++i) nb[i + 1] += nb[i];
+    nbr.resize(nb[np]);
+    std::vector<uint32_t> fill(nb.begin(), nb.end() - 1);
     for (const auto& l : links)
         if (l[0] != l[1]) {
-            neighbour_[fill[l[0]]++] = l[1];
-            neighbour_[fill[l[1]]++] = l[0];
+            nbr[fill[l[0]]++] = l[1];
+            nbr[fill[l[1]]++] = l[0];
         }
-    neighbour_direction_.resize(neighbour_.size());
+    nd.resize(nbr.size());
     for (std::size_t i = 0; i < np; ++i)
-        for (uint32_t e = neighbour_begin_[i]; e < neighbour_begin_[i + 1]; ++e) {
-            const Vec3 d = rest_particles_[neighbour_[e]] - rest_particles_[i];
+        for (uint32_t e = nb[i]; e < nb[i + 1]; ++e) {
+            const Vec3 d = rp[nbr[e]] - rp[i];
             const float len = length(d);
             const float inv = len > 0 ? 1.0f / len : 0.0f;
             const Vec3 n = d * inv;
-            neighbour_direction_[e] = {{n.x, n.y, n.z, inv}};
+            nd[e] = {{n.x, n.y, n.z, inv}};
         }
 
     // Binding.
     k_ = int(std::min<std::size_t>(std::size_t(settings.max_influences), np));
     const std::size_t k = std::size_t(k_);
     const std::size_t query = std::min(k + 1, np);  // the (k+1)-th sets where weights reach 0
-    influence_particle_.resize(nv * k);
-    influence_weight_.resize(nv * k);
-    influence_offset_.resize(nv * k);
-    const ParticleCloud cloud{rest_particles_};
+    ip.resize(nv * k);
+    iw.resize(nv * k);
+    io.resize(nv * k);
+    const ParticleCloud cloud{rp};
     const KdTree tree(3, cloud, nanoflann::KDTreeSingleIndexAdaptorParams(10));
     SerialExecutor serial;
     executor_or_serial(exec, serial).parallel_for(nv, vertex_grain, [&](std::size_t begin, std::size_t end) {
@@ -320,16 +326,16 @@ Skin::Skin(const Mesh& rest_mesh, std::span<const Vec3> rest_particles,
             std::size_t found = tree.knnSearch(q, query, idx, dist2);
             if (found == 0) {  // cannot happen within the bounds checked above; never index past
                 idx[0] = 0;
-                dist2[0] = length2(p - rest_particles_[0]);
+                dist2[0] = length2(p - rp[0]);
                 found = 1;
             }
-            uint32_t* out_p = &influence_particle_[v * k];
-            float* out_w = &influence_weight_[v * k];
-            Vec3* out_o = &influence_offset_[v * k];
+            uint32_t* out_p = &ip[v * k];
+            float* out_w = &iw[v * k];
+            Vec3* out_o = &io[v * k];
             for (std::size_t s = 0; s < k; ++s) {
                 // found >= k since k <= np; the guard only keeps the indexing safe.
                 out_p[s] = idx[std::min(s, found - 1)];
-                out_o[s] = p - rest_particles_[out_p[s]];
+                out_o[s] = p - rp[out_p[s]];
             }
             float inv[max_supported_influences];
             float sum = 0;
@@ -352,18 +358,18 @@ Skin::Skin(const Mesh& rest_mesh, std::span<const Vec3> rest_particles,
     });
 
     double centre[3] = {0, 0, 0};
-    for (const Vec3& p : rest_particles_)
+    for (const Vec3& p : rp)
         for (int c = 0; c < 3; ++c) centre[c] += double(p[c]);
     rest_centre_ = {float(centre[0] / double(np)), float(centre[1] / double(np)), float(centre[2] / double(np))};
-    rest_positions_.resize(nv);
-    for (std::size_t v = 0; v < nv; ++v) rest_positions_[v] = rest_mesh.positions[v] - rest_centre_;
-    rest_normals_ = rest_mesh.normals;
-    if (rest_normals_.empty() && nv > 0) {
+    rpos.resize(nv);
+    for (std::size_t v = 0; v < nv; ++v) rpos[v] = rest_mesh.positions[v] - rest_centre_;
+    rnor = rest_mesh.normals;
+    if (rnor.empty() && nv > 0) {
         Mesh copy = rest_mesh;
         compute_normals(copy);
-        rest_normals_ = std::move(copy.normals);
+        rnor = std::move(copy.normals);
     }
-    for (Vec3& n : rest_normals_) {
+    for (Vec3& n : rnor) {
         n = normalize(n);
         if (n == Vec3{}) n = {0, 1, 0};
     }
@@ -375,7 +381,7 @@ Skin::Skin(const Mesh& rest_mesh, std::span<const Vec3> rest_particles,
     current4_.assign(np, Float4{});
     deformed_.name = rest_mesh.name;
     deformed_.positions = rest_mesh.positions;
-    deformed_.normals = rest_normals_;
+    deformed_.normals = rnor;
     deformed_.uvs = rest_mesh.uvs;
     deformed_.indices = rest_mesh.indices;
     rest_vertices_ = nv;

@@ -93,11 +93,11 @@ void Skin::init_tear(const Mesh& rest_mesh, std::span<const std::array<uint32_t,
     tear_.p.reset(new Tear(np, links));
     Tear& t = *tear_.p;
     t.k = k;
-    t.orig_particle = influence_particle_;
-    t.orig_weight = influence_weight_;
-    t.orig_offset = influence_offset_;
+    t.orig_particle = influence_particle_.get();
+    t.orig_weight = influence_weight_.get();
+    t.orig_offset = influence_offset_.get();
     t.rest_indices = rest_mesh.indices;
-    t.orig_direction = neighbour_direction_;
+    t.orig_direction = neighbour_direction_.get();
     t.anchor.resize(nv);
     for (std::size_t v = 0; v < nv; ++v) {
         std::size_t best = 0;
@@ -204,11 +204,11 @@ void Skin::reserve_room() {
     t.candidates.reserve(t.max_degree + k + 1);
     t.candidate_d2.reserve(t.max_degree + k + 1);
     t.order.reserve(t.max_degree + k + 1);
-    influence_particle_.reserve(room * k);
-    influence_weight_.reserve(room * k);
-    influence_offset_.reserve(room * k);
-    rest_positions_.reserve(room);
-    rest_normals_.reserve(room);
+    influence_particle_.mut().reserve(room * k);
+    influence_weight_.mut().reserve(room * k);
+    influence_offset_.mut().reserve(room * k);
+    rest_positions_.mut().reserve(room);
+    rest_normals_.mut().reserve(room);
     deformed_.positions.reserve(room);
     deformed_.normals.reserve(room);
     if (!deformed_.uvs.empty()) deformed_.uvs.reserve(2 * room);
@@ -234,16 +234,16 @@ void Skin::break_links(std::span<const std::uint32_t> links) {
 void Skin::restore_binding() {
     Tear& t = *tear_.p;
     const std::size_t nv = rest_vertices_;
-    influence_particle_.assign(t.orig_particle.begin(), t.orig_particle.end());
-    influence_weight_.assign(t.orig_weight.begin(), t.orig_weight.end());
-    influence_offset_.assign(t.orig_offset.begin(), t.orig_offset.end());
-    rest_positions_.resize(nv);
-    rest_normals_.resize(nv);
+    influence_particle_.mut().assign(t.orig_particle.begin(), t.orig_particle.end());
+    influence_weight_.mut().assign(t.orig_weight.begin(), t.orig_weight.end());
+    influence_offset_.mut().assign(t.orig_offset.begin(), t.orig_offset.end());
+    rest_positions_.mut().resize(nv);
+    rest_normals_.mut().resize(nv);
     deformed_.positions.resize(nv);
     deformed_.normals.resize(nv);
     if (!deformed_.uvs.empty()) deformed_.uvs.resize(2 * nv);
     deformed_.indices.assign(t.rest_indices.begin(), t.rest_indices.end());
-    neighbour_direction_.assign(t.orig_direction.begin(), t.orig_direction.end());
+    neighbour_direction_.mut().assign(t.orig_direction.begin(), t.orig_direction.end());
     t.copy_source.clear();
     t.copy_side.clear();
     t.copy_next.clear();
@@ -342,9 +342,9 @@ void Skin::bind_to_side(std::size_t vertex, std::uint32_t source, std::uint32_t 
     for (std::size_t s = 0; s < k; ++s) {
         // Slots past the candidates: the nearest particle again, with no weight.
         const std::uint32_t p = t.candidates[t.order[s < used ? s : 0]];
-        influence_particle_[vertex * k + s] = p;
-        influence_weight_[vertex * k + s] = s < used ? inv[s] / sum : 0.0f;
-        influence_offset_[vertex * k + s] = x - rest_particles_[p];
+        influence_particle_.mut()[vertex * k + s] = p;
+        influence_weight_.mut()[vertex * k + s] = s < used ? inv[s] / sum : 0.0f;
+        influence_offset_.mut()[vertex * k + s] = x - rest_particles_[p];
     }
 }
 
@@ -366,16 +366,16 @@ std::uint32_t Skin::copy_for(std::uint32_t source, std::uint32_t side) {
         c = t.free_copies.back();
         t.free_copies.pop_back();
         const std::size_t v = rest_vertices_ + c;
-        rest_positions_[v] = rest_positions_[source];
-        rest_normals_[v] = rest_normals_[source];
+        rest_positions_.mut()[v] = rest_positions_[source];
+        rest_normals_.mut()[v] = rest_normals_[source];
         deformed_.positions[v] = deformed_.positions[source];
         deformed_.normals[v] = deformed_.normals[source];
         if (!deformed_.uvs.empty()) deformed_.uvs[2 * v] = deformed_.uvs[2 * source], deformed_.uvs[2 * v + 1] = deformed_.uvs[2 * source + 1];
         t.copy_source[c] = source, t.copy_side[c] = side, t.copy_uses[c] = 0, t.copy_stale[c] = 0;
     } else {
         c = std::uint32_t(t.copy_source.size());
-        rest_positions_.push_back(rest_positions_[source]);
-        rest_normals_.push_back(rest_normals_[source]);
+        rest_positions_.mut().push_back(rest_positions_[source]);
+        rest_normals_.mut().push_back(rest_normals_[source]);
         deformed_.positions.push_back(deformed_.positions[source]);
         deformed_.normals.push_back(deformed_.normals[source]);
         if (!deformed_.uvs.empty()) {
@@ -383,9 +383,9 @@ std::uint32_t Skin::copy_for(std::uint32_t source, std::uint32_t side) {
             deformed_.uvs.push_back(u);
             deformed_.uvs.push_back(w);
         }
-        influence_particle_.resize(influence_particle_.size() + k);
-        influence_weight_.resize(influence_weight_.size() + k);
-        influence_offset_.resize(influence_offset_.size() + k);
+        influence_particle_.mut().resize(influence_particle_.size() + k);
+        influence_weight_.mut().resize(influence_weight_.size() + k);
+        influence_offset_.mut().resize(influence_offset_.size() + k);
         t.copy_source.push_back(source);
         t.copy_side.push_back(side);
         t.copy_next.push_back(none);
@@ -400,6 +400,10 @@ std::uint32_t Skin::copy_for(std::uint32_t source, std::uint32_t side) {
 }
 
 void Skin::follow_pieces() {
+    // A copy that tears takes its own binding first (copies share theirs until then), so every
+    // array below is this Skin's alone while it changes.
+    (void)neighbour_direction_.mut(), (void)influence_particle_.mut(), (void)influence_weight_.mut();
+    (void)influence_offset_.mut(), (void)rest_positions_.mut(), (void)rest_normals_.mut();
     reserve_room();
     Tear& t = *tear_.p;
     const Pieces& pieces = t.pieces;
@@ -409,7 +413,7 @@ void Skin::follow_pieces() {
     for (std::uint32_t l : pieces.snapped())
         for (int end = 0; end < 2; ++end)
             if (const std::uint32_t e = t.link_entry[2 * l + std::size_t(end)]; e != none) {
-                neighbour_direction_[e] = Float4{};
+                neighbour_direction_.mut()[e] = Float4{};
                 --t.degree[pieces.links()[l][std::size_t(end)]];
             }
 
