@@ -2,7 +2,7 @@
 // followed as links snap. Pieces only split, so each update searches from the snapped links'
 // ends alone (two breadth-first searches racing, the one that runs out first is a new piece),
 // and costs about the smaller side's size, not the body's. Allocates nothing after
-// construction.
+// construction (a copy: after its first break, which sizes its scratch again).
 #pragma once
 
 #include <cstddef>
@@ -36,8 +36,9 @@ public:
     Pieces(const World& world, BodyId body);
 
     // Follows the body's snapped links (World::broken_links) since the last update; true when
-    // a piece split off (events() lists them). A World restored to a state with fewer snapped
-    // links starts the pieces again from the intact graph. Throws std::invalid_argument for an
+    // a piece split off (events() lists them). Nothing is read while the body's snapped-link
+    // count is the one last seen. A World restored to a state with fewer snapped links starts
+    // the pieces again from the intact graph. Throws std::invalid_argument for an
     // unknown id or a body of another particle or link count.
     bool update(const World& world, BodyId body);
     // Snaps these links (indices into the constructor's links; snapped ones are ignored) and
