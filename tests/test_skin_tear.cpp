@@ -23,6 +23,7 @@
 #include "pbdeform/scene.h"
 #include "pbdeform/skin.h"
 #include "pbdeform/world.h"
+#include "test_util.h"
 
 namespace {
 
@@ -350,6 +351,22 @@ TEST(SkinTear, ASlabPulledApartInAWorldEndsAsTwoRenderPieces) {
         if (int(p) == left) EXPECT_LT(vx, lo[1 - left] - 0.01f);
         else EXPECT_GT(vx, hi[left] + 0.01f);
     }
+}
+
+TEST(SkinTear, ATornSkinIsTheSameOnTwoThreads) {
+    PulledSlab s(0.05f, 2.0f, 0.01f);
+    Skin serial(s.mesh, s.world, s.body, {.tear = true});
+    Skin threaded(s.mesh, s.world, s.body, {.tear = true});
+    pbdeform::test::TwoThreadExecutor two;
+    for (int f = 0; f < 30; ++f) {
+        s.step();
+        serial.update(s.world, s.body);
+        threaded.update(s.world, s.body, &two);
+        ASSERT_EQ(serial.vertex_count(), threaded.vertex_count());
+        ASSERT_EQ(serial.mesh().indices, threaded.mesh().indices);
+        ASSERT_EQ(0, std::memcmp(serial.positions().data(), threaded.positions().data(), serial.vertex_count() * sizeof(Vec3)));
+    }
+    EXPECT_GT(serial.vertex_count(), s.mesh.positions.size());
 }
 
 TEST(SkinTear, UpdatesAfterTheBreakAllocateNothing) {
