@@ -80,21 +80,43 @@ TEST(LayoutUpdate, SpawnedBodyStepsAsInABatchBuiltWorldWhenNoDomainsAreCut) {
     for (std::size_t k = 0; k < 2; ++k) expect_same_bits(spawned, spawned.body_at(k), batch, batch.body_at(k), "body");
 }
 
-TEST(LayoutUpdate, RemovedBodyLeavesTheOthersBitForBit) {
+TEST(LayoutUpdate, RemovedBodyLeavesTheOthersAsInAWorldBuiltWithoutIt) {
+    // Worlds large enough to be cut into domains: the links are laid out again from the
+    // bodies left, as a world built without the removed one lays them out.
     for (int threads : {1, 2}) {
-        std::unique_ptr<TaskExecutor> ea, eb;
-        World removed = with_ground(threads, ea), kept = with_ground(threads, eb);
-        const std::vector<BodySettings> bodies{big_cube({0, 0.1f, 0}), lattice_cube(8, 0.05f, {3, 0.5f, 0}, 4, 1e-5f),
-                                               big_cube({6, 0.1f, 0})};
-        removed.add_bodies(bodies), kept.add_bodies(bodies);
-        ASSERT_GT(removed.internal_state().link_domains, 1);
-        for (int f = 0; f < 10; ++f) removed.step(kDt), kept.step(kDt);
-        removed.remove_body(removed.body_at(1));
-        removed.internal_state().check_layout();
-        for (int f = 0; f < 30; ++f) removed.step(kDt), kept.step(kDt);
-        expect_same_bits(removed, removed.body_at(0), kept, kept.body_at(0), "the body before the removed one");
-        expect_same_bits(removed, removed.body_at(1), kept, kept.body_at(2), "the body after it (its indices moved)");
+        for (int gone = 0; gone < 3; ++gone) {
+            std::unique_ptr<TaskExecutor> ea, eb;
+            World removed = with_ground(threads, ea), without = with_ground(threads, eb);
+            const std::vector<BodySettings> bodies{big_cube({0, 0.1f, 0}), lattice_cube(8, 0.05f, {3, 0.5f, 0}, 4, 1e-5f),
+                                                   big_cube({6, 0.1f, 0})};
+            std::vector<BodySettings> left;
+            for (int k = 0; k < 3; ++k)
+                if (k != gone) left.push_back(bodies[std::size_t(k)]);
+            removed.add_bodies(bodies), without.add_bodies(left);
+            ASSERT_GT(removed.internal_state().link_domains, 1);
+            removed.remove_body(removed.body_at(std::size_t(gone)));
+            removed.internal_state().check_layout();
+            for (int f = 0; f < 30; ++f) removed.step(kDt), without.step(kDt);
+            for (std::size_t k = 0; k < 2; ++k) expect_same_bits(removed, removed.body_at(k), without, without.body_at(k), "left");
+        }
     }
+}
+
+TEST(LayoutUpdate, RemovalMidRunLeavesTheOthersWhereTheyAre) {
+    World w;
+    w.add_collider({Plane{{0, 1, 0}, 0}});
+    const std::vector<BodySettings> bodies{big_cube({0, 0.1f, 0}), lattice_cube(8, 0.05f, {3, 0.5f, 0}, 4, 1e-5f),
+                                           big_cube({6, 0.1f, 0})};
+    w.add_bodies(bodies);
+    for (int f = 0; f < 20; ++f) w.step(kDt);
+    const auto first = w.positions(w.body_at(0)), last = w.positions(w.body_at(2));
+    w.remove_body(w.body_at(1));
+    w.internal_state().check_layout();
+    EXPECT_EQ(w.positions(w.body_at(0)), first);
+    EXPECT_EQ(w.positions(w.body_at(1)), last);
+    for (int f = 0; f < 30; ++f) w.step(kDt);
+    EXPECT_FALSE(w.find_non_finite());
+    EXPECT_LT(w.max_penetration(), 0.01f);
 }
 
 TEST(LayoutUpdate, RemovedBodysSurfaceLeavesTheOthersAsBuiltFromScratch) {

@@ -116,7 +116,9 @@ public:
     ColliderId add_collider(const ColliderSettings& collider);
     // Takes a body or collider out; the others step on exactly as in a World that never had
     // it (bit for bit), and its id, like every copy of it, is stale from now on. body_at and
-    // collider_at count the ones left, in creation order.
+    // collider_at count the ones left, in creation order. A body's removal costs about what
+    // the body costs, except in a world with enough links to be cut into link domains (about
+    // 16,000 and more), where every link left is laid out again.
     void remove_body(BodyId id);
     void remove_collider(ColliderId id);
 

@@ -153,7 +153,22 @@ void World::State::append_body_layout(std::uint32_t bi) {
     any_pairs = any_pairs || body_self_collide[bi] || (body_collide[bi] && colliding_bodies() > 1);
 }
 
-void World::State::drop_body_layout(std::uint32_t bi) {
+void World::State::drop_body_layout(std::uint32_t bi, bool links_too) {
+    BodyRec& body = bodies[bi];
+    const std::uint32_t first = body.first, count = body.count, end = first + count;
+    if (links_too) drop_body_links(bi);
+    // Adjacency: the body's rows out, the later rows' entries down.
+    const std::uint32_t at = adj_begin[first], after = adj_begin[end], removed = after - at;
+    for (std::size_t j = after; j < adj.size(); ++j) adj[j - removed] = adj[j] - count;
+    adj.resize(adj.size() - removed);
+    for (std::size_t i = end; i < adj_begin.size(); ++i) adj_begin[i - count] = adj_begin[i] - removed;
+    adj_begin.resize(adj_begin.size() - count);
+    bool self = false;
+    for (std::size_t b = 0; b < bodies.size(); ++b) self = self || (b != bi && body_self_collide[b]);
+    any_pairs = self || colliding_bodies() - (body_collide[bi] ? 1 : 0) > 1;
+}
+
+void World::State::drop_body_links(std::uint32_t bi) {
     BodyRec& body = bodies[bi];
     const std::uint32_t first = body.first, count = body.count, end = first + count;
     const std::size_t m = links.size();
@@ -198,16 +213,6 @@ void World::State::drop_body_layout(std::uint32_t bi) {
         colour_order.resize(colours2), colour_order_seeded = UINT64_MAX;
     }
     find_segment_tails();
-
-    // Adjacency: the body's rows out, the later rows' entries down.
-    const std::uint32_t at = adj_begin[first], after = adj_begin[end], removed = after - at;
-    for (std::size_t j = after; j < adj.size(); ++j) adj[j - removed] = adj[j] - count;
-    adj.resize(adj.size() - removed);
-    for (std::size_t i = end; i < adj_begin.size(); ++i) adj_begin[i - count] = adj_begin[i] - removed;
-    adj_begin.resize(adj_begin.size() - count);
-    bool self = false;
-    for (std::size_t b = 0; b < bodies.size(); ++b) self = self || (b != bi && body_self_collide[b]);
-    any_pairs = self || colliding_bodies() - (body_collide[bi] ? 1 : 0) > 1;
 }
 
 void World::State::reserve_headroom() {

@@ -1,8 +1,9 @@
 // Taking bodies and colliders out of a running World. A removed body's particles leave the
 // store (the later bodies' ranges move down), its links, tets and clusters leave their
-// layouts, and the other bodies' links keep their places (core/layout_update.cpp), so the
-// others step on exactly as before. The slot stays, with a new generation: its old id is
-// caught as stale.
+// layouts, so the others step on exactly as in a World built without it: its links are taken
+// out in place (core/layout_update.cpp), or, where the world's links are cut into domains,
+// the links left are laid out again as add_bodies lays them out. The slot stays, with a new
+// generation: its old id is caught as stale.
 #include <algorithm>
 #include <cstdint>
 #include <stdexcept>
@@ -43,8 +44,11 @@ void World::remove_body(BodyId id) {
     State::BodyRec& rec = s.bodies[id.index];
     const std::uint32_t first = rec.first, count = rec.count;
     const Shift shift{first, count};
-    // Its links and adjacency out first, while the particle store still has it.
-    s.drop_body_layout(id.index);
+    // Its links and adjacency out first, while the particle store still has it. Links cut into
+    // domains are laid out again from the bodies left instead (the cuts are taken from every
+    // body's links), so the others step on as in a world built without it.
+    const bool relayout = s.link_domains > 1;
+    s.drop_body_layout(id.index, !relayout);
 
     // The particle store and everything indexed by particle.
     erase_span(s.x, first, count), erase_span(s.x_prev, first, count), erase_span(s.v, first, count);
@@ -92,6 +96,7 @@ void World::remove_body(BodyId id) {
         any = true;
     }
     collision::drop_surface(s.surface, id.index, first, count);
+    if (relayout) s.rebuild_links();
 #ifndef NDEBUG
     s.check_layout();
 #endif

@@ -243,7 +243,9 @@ struct World::State {
     // before remove_body takes body `b` out: only its own links and adjacency are laid out or
     // taken out, the other bodies' links keep their groups and order (core/layout_update.cpp).
     void append_body_layout(std::uint32_t b);
-    void drop_body_layout(std::uint32_t b);
+    // links_too false: the adjacency only (the links are laid out again after the removal).
+    void drop_body_layout(std::uint32_t b, bool links_too);
+    void drop_body_links(std::uint32_t b);
     // Debug check of the layout's invariants (slot maps inverse, a colour's links disjoint,
     // domain links inside their domain, segment sections valid); throws std::logic_error.
     void check_layout() const;
