@@ -168,11 +168,16 @@ void World::State::rebuild_links() {
         }
 
     const std::size_t n = x.size(), m = recs.size();
+    // Each particle's domain among kMaxDomains once: the cuts of d domains are every
+    // (kMaxDomains / d)-th of those, so its domain among d is a shift of it (no division).
+    std::vector<std::uint8_t> finest(n);
+    for (std::uint32_t p = 0; p < n; ++p) finest[p] = std::uint8_t(domain_of(p, n, kMaxDomains));
+    const auto domain = [&](std::uint32_t p, std::uint32_t d) { return std::uint32_t(finest[p]) / (kMaxDomains / d); };
     link_domains = 1, cross_tickets = 1;
     for (std::uint32_t d = kMaxDomains; d >= 2; d /= 2) {
         if (m < std::size_t(d) * kMinDomainLinks) continue;
         std::size_t cross = 0;
-        for (std::size_t k = 0; k < m; ++k) cross += domain_of(ends_a[k], n, d) != domain_of(ends_b[k], n, d);
+        for (std::size_t k = 0; k < m; ++k) cross += domain(ends_a[k], d) != domain(ends_b[k], d);
         const bool large = n / (d / 2) * sizeof(P4) > kLargeDomainBytes;
         if (double(cross) <= (large ? kMaxCrossShareLarge : kMaxCrossShare) * double(m)) {
             link_domains = std::uint16_t(d);
@@ -190,7 +195,7 @@ void World::State::rebuild_links() {
         std::vector<std::uint32_t> cut_of(n, UINT32_MAX);
         bool independent = true;
         for (std::size_t k = 0; k < m; ++k) {
-            const std::uint32_t da = domain_of(ends_a[k], n, domains), db = domain_of(ends_b[k], n, domains);
+            const std::uint32_t da = domain(ends_a[k], domains), db = domain(ends_b[k], domains);
             if (da == db) {
                 group[k] = da;
                 continue;
@@ -220,12 +225,12 @@ void World::State::rebuild_links() {
                 if (group[k] != g_middle) continue;
                 ++in_middle;
                 for (std::uint32_t p : {ends_a[k], ends_b[k]}) {
-                    const int side = domain_of(p, n, domains) != middle;
+                    const int side = domain(p, domains) != middle;
                     lo[side] = std::min(lo[side], p), hi[side] = std::max(hi[side], p);
                 }
             }
             const auto second_half = [&](std::uint32_t p) {
-                const int side = domain_of(p, n, domains) != middle;
+                const int side = domain(p, domains) != middle;
                 return 2 * std::uint64_t(p - lo[side]) >= std::uint64_t(hi[side] - lo[side]) + 1;
             };
             std::size_t corner = 0;
@@ -245,14 +250,16 @@ void World::State::rebuild_links() {
     }
     for (std::size_t k = 0; k < m; ++k) recs[k].segment += group[k] * colours;
     {
-        std::vector<std::uint32_t> by_segment(m);
-        std::iota(by_segment.begin(), by_segment.end(), 0u);
-        std::stable_sort(by_segment.begin(), by_segment.end(),
-                         [&](std::uint32_t i, std::uint32_t j) { return recs[i].segment < recs[j].segment; });
+        // By segment, keeping the order within one (a counting sort: segments are few).
+        std::vector<std::uint32_t> at(link_groups() * colours + 1, 0);
+        for (const Rec& r : recs) ++at[r.segment + 1];
+        for (std::size_t c = 1; c < at.size(); ++c) at[c] += at[c - 1];
         std::vector<Rec> sorted(m);
         std::vector<std::uint32_t> sa(m), sb(m);
-        for (std::size_t k = 0; k < m; ++k)
-            sorted[k] = recs[by_segment[k]], sa[k] = ends_a[by_segment[k]], sb[k] = ends_b[by_segment[k]];
+        for (std::size_t k = 0; k < m; ++k) {
+            const std::uint32_t j = at[recs[k].segment]++;
+            sorted[j] = recs[k], sa[j] = ends_a[k], sb[j] = ends_b[k];
+        }
         recs = std::move(sorted), ends_a = std::move(sa), ends_b = std::move(sb);
     }
     // Within a segment: whole blocks of 8 links along a row of particles first (the kernel's
@@ -270,9 +277,13 @@ void World::State::rebuild_links() {
         }
     }
 
-    constraints::LinkArrays old = std::move(links);
-    links = {};
+    // Refilled in place (its pages are already the process's); the plastic rest lengths taken
+    // on so far are read from a copy.
+    const std::vector<float> old_rest = links.rest;
     links.resize(m);
+    std::fill(links.lambda.begin(), links.lambda.end(), 0.0f);
+    std::fill(links.inv_denom.begin(), links.inv_denom.end(), 0.0f);
+    std::fill(links.creep_keep.begin(), links.creep_keep.end(), 0.0f);
     creep_rate.assign(m, 0.0f);
     creep_h = -1;
     segment_begin.assign(link_groups() * colours + 1, 0);
@@ -283,7 +294,7 @@ void World::State::rebuild_links() {
         links.b[k] = b.first + l[1];
         std::uint32_t old_slot = recs[k].local < b.link_slot.size() ? b.link_slot[recs[k].local] : UINT32_MAX;
         if (old_slot != UINT32_MAX) {
-            links.rest[k] = old.rest[old_slot];
+            links.rest[k] = old_rest[old_slot];
         } else {
             links.rest[k] = length(b.settings.cage.positions[l[0]] - b.settings.cage.positions[l[1]]);
         }
