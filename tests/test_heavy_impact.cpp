@@ -3,6 +3,7 @@
 // radii), the ball-to-particle mass ratio (up to 500) and the slab's layers (2 to 5).
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -119,15 +120,25 @@ SlabHit hit(const Case& k, int iterations, float speed) {
 // Cells from a quarter to two ball radii, 2 to 5 layers, mass ratios 100 to 500.
 const Case kSlabs[] = {{0.0125f, 2, 500}, {0.0125f, 5, 500}, {0.025f, 2, 500}, {0.025f, 5, 500}, {0.05f, 2, 500},
                        {0.05f, 3, 265},   {0.05f, 3, 100},   {0.05f, 5, 500}, {0.1f, 2, 500},   {0.1f, 5, 500}};
-// One and two layers, nearly inextensible and softer.
+// One and two layers, nearly inextensible and softer; one layer of cloth-like links (1e-3 to
+// 1e-2), which stretch around the ball and snap back faster than its radius a substep.
 const Case kShells[] = {{0.025f, 1, 265}, {0.05f, 1, 265},       {0.1f, 1, 265},        {0.025f, 2, 265},
                         {0.05f, 2, 265},  {0.1f, 2, 265},        {0.05f, 1, 265, 1e-4f}, {0.1f, 1, 265, 1e-4f},
-                        {0.05f, 2, 265, 1e-4f}};
+                        {0.05f, 2, 265, 1e-4f}, {0.05f, 1, 265, 1e-3f}, {0.1f, 1, 265, 1e-3f}, {0.025f, 1, 265, 3e-3f},
+                        {0.05f, 1, 265, 3e-3f}, {0.1f, 1, 265, 3e-3f}, {0.05f, 1, 265, 1e-2f}, {0.1f, 1, 265, 1e-2f}};
 
 std::string name(const ::testing::TestParamInfo<Case>& i) {
     const Case& k = i.param;
+    std::string soft;
+    if (k.compliance > 1.5e-4f) {
+        // 3e-3 -> "3em3": the compliance in a name gtest accepts.
+        const int e = int(std::floor(std::log10(k.compliance) + 1e-3f));
+        soft = "_compliance" + std::to_string(int(k.compliance / std::pow(10.0f, float(e)) + 0.5f)) + "em" + std::to_string(-e);
+    } else if (k.compliance > 1e-6f) {
+        soft = "_soft";
+    }
     return std::to_string(int(k.spacing * 1000 + 0.5f)) + "mm_" + std::to_string(k.layers) + "layers_ratio" +
-           std::to_string(int(k.ratio)) + (k.compliance > 1e-6f ? "_soft" : "");
+           std::to_string(int(k.ratio)) + soft;
 }
 
 }  // namespace

@@ -183,16 +183,33 @@ struct Solver {
     }
 
     // Point feature p (relative to the centre) of radius rad against face f: its deepest
-    // contact, with the face's normal nf (toward the outside the rigid is on).
-    void point(std::uint32_t f, Vec3 p, float rad, Vec3 A, Vec3 B, Vec3 C, Vec3 nf, float r) {
+    // contact, with the face's normal nf (toward the outside the rigid is on). crossed: the
+    // face swept over the rigid's centre during this substep; a feature behind the face then
+    // takes a contact back out along nf, to the side it was on.
+    void point(std::uint32_t f, Vec3 p, float rad, Vec3 A, Vec3 B, Vec3 C, Vec3 nf, float r, bool crossed) {
         const float sd = dot(p - A, nf);
-        if (sd < -r) return;  // behind the face: the other side of a thin part, or crossed
+        if (crossed) {
+            if (sd < 0) resolve(f, closest_on_triangle(p, A, B, C), nf, rad + r - sd);
+            return;
+        }
+        if (sd < -r) return;  // behind the face: the other side of a thin part
         const Bary q = closest_on_triangle(p, A, B, C);
         Vec3 n = nf;
         const float dist = signed_distance(p, q, sd, n);
         const float depth = rad + r - dist;
         if (!(depth > 0)) return;
         resolve(f, q, n, depth);
+    }
+
+    // Barycentric weights of the centre's projection onto the plane of triangle abc (positions
+    // relative to the centre).
+    static Vec3 plane_weights(Vec3 a, Vec3 b, Vec3 c) {
+        const Vec3 e0 = b - a, e1 = c - a, e2 = -a;
+        const float d00 = dot(e0, e0), d01 = dot(e0, e1), d11 = dot(e1, e1), d20 = dot(e2, e0), d21 = dot(e2, e1);
+        const float den = d00 * d11 - d01 * d01;
+        if (!(den > 0)) return {-1e31f, 0, 0};
+        const float v = (d11 * d20 - d01 * d21) / den, w = (d00 * d21 - d01 * d20) / den;
+        return {1 - v - w, v, w};
     }
 
     // From the face to p: negative only behind the face's interior (then along nf, else n
@@ -203,6 +220,39 @@ struct Solver {
         const float dist = length(d);
         if (dist > 1e-7f) n = d / dist;
         return dist;
+    }
+
+    // A sheet's particles whose centres a link sweep pulled into the ball this substep, faster
+    // than their radius: out the way they came in (where their paths relative to the ball
+    // entered it), before the faces, which would read them as crossed.
+    void entered_vertices() {
+        const P4 c_start{b.ppx, b.ppy, b.ppz, 0, 0}, c_now = centre();
+        for (std::uint32_t f : s.faces) {
+            if (!s.two_sided[f]) continue;
+            for (std::uint32_t i : {s.a[f], s.b[f], s.c[f]}) {
+                P4& p = ctx.x[i];
+                if (!(p.w > 0)) continue;
+                const Vec3 s1 = diff(p, c_now);
+                if (!(length2(s1) < b.shape.radius * b.shape.radius)) continue;
+                const float reach = b.shape.radius + ctx.mat.radius[i];
+                const Vec3 s0 = diff(ctx.x_prev[i], c_start), d = s1 - s0;
+                const float qa = dot(d, d), qb = dot(s0, d), qc = dot(s0, s0) - reach * reach;
+                const float disc = qb * qb - qa * qc;
+                if (!(qc > 0 && qa > 0 && disc >= 0)) continue;
+                const float t = std::clamp((-qb - std::sqrt(disc)) / qa, 0.0f, 1.0f);
+                const Vec3 e = s0 + d * t;
+                const float el = length(e);
+                if (!(el > 1e-9f)) continue;
+                const Vec3 n = e / el;
+                const float depth = reach - dot(s1, n);
+                const float wb = inv_mass_at(b, n * b.shape.radius, n);
+                if (!(depth > 0) || !(p.w + wb > 0)) continue;
+                const float lambda = depth / (p.w + wb);
+                add_xyz(p, n * (p.w * lambda));
+                apply_position_impulse(b, n * -lambda, n * b.shape.radius);
+                if (ctx.tally) ctx.tally->add(s.body[f], n * lambda, b.position() + s1);
+            }
+        }
     }
 
     void face(std::uint32_t f) {
@@ -235,16 +285,36 @@ struct Solver {
         const float nl = length(nf);
         if (!(nl > 1e-12f)) return;
         nf = nf / nl;
+        // A sheet faces the side the rigid's centre was on at the substep's start.
+        Vec3 A0, B0, C0, n0;
         if (s.two_sided[f]) {
-            // A sheet faces the side the rigid's centre was on at the substep's start.
-            const P4 p0{b.ppx, b.ppy, b.ppz, 0, 0};
+            const P4 c_start{b.ppx, b.ppy, b.ppz, 0, 0};
             const P4* xp = ctx.x_prev;
-            const Vec3 A0 = diff(xp[ia], p0), B0 = diff(xp[ib], p0), C0 = diff(xp[ic], p0);
-            if (dot(A0, cross(B0 - A0, C0 - A0)) > 0) nf = -nf;
+            A0 = diff(xp[ia], c_start), B0 = diff(xp[ib], c_start), C0 = diff(xp[ic], c_start);
+            n0 = cross(B0 - A0, C0 - A0);
+            if (dot(A0, n0) > 0) nf = -nf;
         }
-        if (dot(A, nf) > 0) return;  // the centre is behind the face
+        // The centre behind the face: on a closed surface, the far side of a thin part. A
+        // sheet's face crossed it in this substep (recoiling faster than the rigid's radius a
+        // substep) when the centre's path in the face's frame met its plane within the rigid's
+        // radius of it (along a crease both faces' crossings fall just beside them): pushed back.
+        bool crossed = false;
+        if (dot(A, nf) > 0) {
+            if (!s.two_sided[f]) return;
+            const float l0 = length(n0);
+            if (!(l0 > 1e-12f)) return;
+            const float h0 = std::fabs(dot(A0, n0)) / l0, h1 = -dot(A, nf);  // above the face: then, now (< 0)
+            const Vec3 w0 = plane_weights(A0, B0, C0), w1 = plane_weights(A, B, C);
+            if (!(w0.x > -1e30f) || !(w1.x > -1e30f)) return;
+            const float t = h0 / (h0 - h1);
+            const Vec3 at = w0 + (w1 - w0) * t;
+            const Vec3 X = A * at.x + B * at.y + C * at.z;  // where it crossed, on the face's plane now
+            const float near = (sh.type == ShapeType::box ? 0.0f : sh.radius) + r;
+            if (!(length2(closest_on_triangle(X, A, B, C).q - X) < near * near)) return;  // passed beside it
+            crossed = true;
+        }
         switch (sh.type) {
-            case ShapeType::sphere: point(f, {}, sh.radius, A, B, C, nf, r); break;
+            case ShapeType::sphere: point(f, {}, sh.radius, A, B, C, nf, r, crossed); break;
             case ShapeType::capsule: {
                 const Vec3 p0 = sh.a - b.position(), d = sh.ab;
                 // The segment's point nearest the face is at an end, nearest an edge, or
@@ -263,7 +333,7 @@ struct Solver {
                 consider(segment_parameter(p0, d, C, A - C));
                 const float dn = dot(d, nf);
                 if (std::fabs(dn) > 1e-9f) consider(std::clamp(dot(A - p0, nf) / dn, 0.0f, 1.0f));
-                point(f, p0 + d * best_t, sh.radius, A, B, C, nf, r);
+                point(f, p0 + d * best_t, sh.radius, A, B, C, nf, r, crossed);
                 break;
             }
             case ShapeType::box: {
@@ -273,7 +343,7 @@ struct Solver {
                     // Re-read: every contact moves the body and the face.
                     const P4 cn = centre();
                     const Vec3 a2 = diff(x[ia], cn), b2 = diff(x[ib], cn), c2 = diff(x[ic], cn);
-                    point(f, rotate(b.q, local), 0, a2, b2, c2, nf, r);
+                    point(f, rotate(b.q, local), 0, a2, b2, c2, nf, r, crossed);
                 }
                 break;
             }
@@ -444,6 +514,7 @@ void solve_rigid_surface(const SoftContext& ctx, Rigid& b, SoftSurface& s, float
         refresh_shape(b);
     }
     Solver solver{ctx, b, s, steps == 1, b.motion != Motion::fixed};
+    if (b.shape.type == ShapeType::sphere) solver.entered_vertices();
     for (int k = 0; k < steps; ++k) {
         if (k > 0) {
             b.px += double(step.x), b.py += double(step.y), b.pz += double(step.z);
