@@ -844,13 +844,6 @@ BodySettings posed(const BodySettings& body, const Transform& pose) {
 }
 }  // namespace
 
-std::vector<BodyId> World::add_instances(const BodySettings& body, std::span<const Transform> poses) {
-    s_->not_while_stepping("add_instances");
-    std::vector<BodySettings> placed;
-    placed.reserve(poses.size());
-    for (const Transform& p : poses) placed.push_back(posed(body, p));
-    return add_bodies(placed);
-}
 
 BodyId World::add_body(const BodySettings& body, const Transform& pose) {
     s_->not_while_stepping("add_body");
@@ -930,17 +923,30 @@ std::vector<BodyId> World::add_bodies(std::span<const BodySettings> bodies) {
         colours[k] = check_body(bodies[k], before);
         before += bodies[k].cage.positions.size();
     }
+    std::vector<BodySettings> copies(bodies.begin(), bodies.end());
+    return s_->commit_bodies(copies, colours);
+}
+
+std::vector<BodyId> World::State::commit_bodies(std::span<BodySettings> added, std::vector<std::vector<std::uint16_t>>& colours) {
     // All checks passed: from here on nothing throws but allocation. Into a world without
     // links the layouts derived from every body (links, adjacency) are built once for the
     // whole batch, its domains cut evenly; into one with links each body is laid out beside
     // the others, which keep theirs (core/layout_update.cpp): a body spawned into a full
     // level costs about what the body costs.
     std::vector<BodyId> ids;
-    ids.reserve(bodies.size());
-    State& s = *s_;
+    ids.reserve(added.size());
+    State& s = *this;
     const bool in_place = s.links.size() > 0;
-    for (std::size_t k = 0; k < bodies.size(); ++k) ids.push_back(s.commit_body(bodies[k], std::move(colours[k])));
-    if (bodies.empty()) return ids;
+    // The particle store grown once for the batch, not copied over as it doubles.
+    std::size_t grown = x.size();
+    for (const BodySettings& b : added) grown += b.cage.positions.size();
+    const auto room = [grown](auto& field) {
+        if (field.capacity() < grown) field.reserve(grown);
+    };
+    room(x), room(x_prev), room(v), room(mass), room(radius), room(body_of), room(velocity_final), room(rest_position);
+    bodies.reserve(bodies.size() + added.size());
+    for (std::size_t k = 0; k < added.size(); ++k) ids.push_back(s.commit_body(std::move(added[k]), std::move(colours[k])));
+    if (added.empty()) return ids;
     if (in_place) {
         for (const BodyId id : ids) s.append_body_layout(id.index), s.append_surface(id.index);
     } else {
@@ -960,14 +966,33 @@ std::vector<BodyId> World::add_bodies(std::span<const BodySettings> bodies) {
     return ids;
 }
 
-BodyId World::State::commit_body(const BodySettings& body, std::vector<std::uint16_t> colours) {
-    const Cage& c = body.cage;
-    const std::size_t n = c.positions.size();
+std::vector<BodyId> World::add_instances(const BodySettings& body, std::span<const Transform> poses) {
+    s_->not_while_stepping("add_instances");
+    // The body is checked (and its links coloured) once; each pose moves its particles.
+    const std::size_t n = body.cage.positions.size();
+    if (s_->x.size() + n * poses.size() > (std::size_t(1) << 26)) fail("too many particles in the world");
+    const std::vector<std::uint16_t> colours = check_body(body, s_->x.size());
+    std::vector<BodySettings> placed;
+    placed.reserve(poses.size());
+    for (const Transform& p : poses) {
+        placed.push_back(posed(body, p));
+        for (std::size_t i = 0; i < n; ++i)
+            if (!is_finite(placed.back().cage.positions[i]))
+                fail("body '" + body.name + "': particle " + std::to_string(i) + " is not finite at its spawn pose");
+    }
+    std::vector<std::vector<std::uint16_t>> all(poses.size(), colours);
+    return s_->commit_bodies(placed, all);
+}
+
+BodyId World::State::commit_body(BodySettings&& body_settings, std::vector<std::uint16_t> colours) {
+    const auto index = std::uint32_t(bodies.size());
     State& s = *this;
-    const auto index = std::uint32_t(s.bodies.size());
     State::BodyRec rec;
     rec.generation = first_generation();
-    rec.settings = body;
+    rec.settings = std::move(body_settings);
+    const BodySettings& body = rec.settings;  // until rec moves into `bodies` below
+    const Cage& c = body.cage;
+    const std::size_t n = c.positions.size();
     rec.first = std::uint32_t(s.x.size());
     rec.count = std::uint32_t(n);
     rec.link_colours = std::move(colours);
@@ -997,9 +1022,10 @@ BodyId World::State::commit_body(const BodySettings& body, std::vector<std::uint
     s.body_restitution.push_back(body.restitution);
     s.body_damping_factor.push_back(1.0f);
     s.bodies.push_back(std::move(rec));
-    s.any_plasticity = s.any_plasticity || body.plastic.enabled || body.break_strain > 0;
-    s.materials.add_body(body, s.bodies.back().first, {s.mass.end() - std::ptrdiff_t(n), s.mass.end()}, s.x.size());
-    s.min_radius = s.bodies.size() == 1 ? body.radius : std::min(s.min_radius, body.radius);
+    const BodySettings& kept = s.bodies.back().settings;
+    s.any_plasticity = s.any_plasticity || kept.plastic.enabled || kept.break_strain > 0;
+    s.materials.add_body(kept, s.bodies.back().first, {s.mass.end() - std::ptrdiff_t(n), s.mass.end()}, s.x.size());
+    s.min_radius = s.bodies.size() == 1 ? kept.radius : std::min(s.min_radius, kept.radius);
     return {index, s.bodies.back().generation};
 }
 

@@ -204,7 +204,9 @@ struct World::State {
     std::vector<std::uint32_t> body_sweep;  // the same: boxes in order of their lowest x
     std::vector<std::uint8_t> body_near;    // the same: 1 for a body another is within reach of
     // add_bodies' commit of one checked body (the layouts are rebuilt after the batch).
-    BodyId commit_body(const BodySettings& body, std::vector<std::uint16_t> colours);
+    BodyId commit_body(BodySettings&& body, std::vector<std::uint16_t> colours);
+    // add_bodies after its checks: commits the bodies (moved in) and lays them out.
+    std::vector<BodyId> commit_bodies(std::span<BodySettings> bodies, std::vector<std::vector<std::uint16_t>>& colours);
 
     // Tetrahedra and shape matching (core/materials.h). Plastic rest shapes (tets.dm_inv,
     // tet_plastic.fp, sm.sp and sm.q) and sm.rot outlive a step.
