@@ -35,39 +35,43 @@ void BM_FarApartBodies(benchmark::State& state) {
 }
 BENCHMARK(BM_FarApartBodies)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 
-// Adding one 2,000-particle body (a 20 x 10 x 10 lattice) into a world of `range(0)` bodies
-// of 1,000 particles each, against building that body's world alone (range 0).
+// The spawned body: a 2,000-particle lattice (20 x 10 x 10).
+BodySettings spawned() {
+    BodySettings b;
+    b.cage = cage::lattice({0, 2, 0}, {0.95f, 2.45f, 0.45f}, 0.05f, 26);
+    b.mass = 10;
+    b.radius = 0.025f;
+    return b;
+}
+
+// A world of `others` 1,000-particle props, added as one batch.
+void fill(World& w, int others) {
+    std::vector<BodySettings> bodies;
+    for (int k = 0; k < others; ++k) bodies.push_back(prop({1.0f * float(k % 5), 0.05f, 1.0f * float(k / 5)}, true));
+    if (!bodies.empty()) w.add_bodies(bodies);
+}
+
+// Adding the spawned body into a world of `range(0)` props, against building that body's
+// world alone (range 0).
 void BM_AddBody(benchmark::State& state) {
-    const int others = int(state.range(0));
-    BodySettings added;
-    added.cage = cage::lattice({0, 2, 0}, {0.95f, 2.45f, 0.45f}, 0.05f, 26);
-    added.mass = 10;
-    added.radius = 0.025f;
+    const BodySettings added = spawned();
     for (auto _ : state) {
         state.PauseTiming();
         World w;
-        std::vector<BodySettings> bodies;
-        for (int k = 0; k < others; ++k) bodies.push_back(prop({1.0f * float(k % 5), 0.05f, 1.0f * float(k / 5)}, true));
-        if (!bodies.empty()) w.add_bodies(bodies);
+        fill(w, int(state.range(0)));
         state.ResumeTiming();
         benchmark::DoNotOptimize(w.add_body(added));
     }
 }
 BENCHMARK(BM_AddBody)->Arg(0)->Arg(20)->Unit(benchmark::kMillisecond);
 
-// Taking that body out again: of a world of `range(0)` other bodies, against of its own.
+// Taking it out again: of a world of `range(0)` props, against of its own.
 void BM_RemoveBody(benchmark::State& state) {
-    const int others = int(state.range(0));
-    BodySettings added;
-    added.cage = cage::lattice({0, 2, 0}, {0.95f, 2.45f, 0.45f}, 0.05f, 26);
-    added.mass = 10;
-    added.radius = 0.025f;
+    const BodySettings added = spawned();
     for (auto _ : state) {
         state.PauseTiming();
         World w;
-        std::vector<BodySettings> bodies;
-        for (int k = 0; k < others; ++k) bodies.push_back(prop({1.0f * float(k % 5), 0.05f, 1.0f * float(k / 5)}, true));
-        if (!bodies.empty()) w.add_bodies(bodies);
+        fill(w, int(state.range(0)));
         const BodyId id = w.add_body(added);
         state.ResumeTiming();
         w.remove_body(id);
