@@ -1092,10 +1092,14 @@ void World::step(float dt) {
         for (const Vec3& u : s.v) vmax = std::max(vmax, length2(u));
         float margin = std::sqrt(vmax) * dt + 0.5f * length(s.settings.gravity) * dt * dt;
         margin = std::min(margin, 8 * std::max(s.min_radius, 1e-3f));
-        collision::PairFilter f{s.body_of.data(), s.body_self_collide.data(), s.body_collide.data(),
-                                s.adj_begin.data(), s.adj.data(), s.rest_position.data(), s.body_near.data()};
-        if (s.bodies_within_reach(margin)) s.pairs.find(s.x.data(), s.radius.data(), s.x.size(), f, margin);
-        else s.pairs.clear();  // what find would conclude, at the cost of the bodies' bounds
+        // The filter after the bounds: bodies_within_reach sizes body_near when bodies were added.
+        if (s.bodies_within_reach(margin)) {
+            const collision::PairFilter f{s.body_of.data(), s.body_self_collide.data(), s.body_collide.data(),
+                                          s.adj_begin.data(), s.adj.data(), s.rest_position.data(), s.body_near.data()};
+            s.pairs.find(s.x.data(), s.radius.data(), s.x.size(), f, margin);
+        } else {
+            s.pairs.clear();  // what find would conclude, at the cost of the bodies' bounds
+        }
     }
     // The whole step as one list of stages (core/schedule.h): one fork per step.
     s.step_h = h;
