@@ -134,6 +134,13 @@ struct PulledSlab {
         mesh = box_mesh({-0.4f, 0, 0}, {0.4f, 0.2f, 0.2f}, 6);
     }
     void step() { world.step(1.0f / 60); }
+    // Steps `frames` frames, updating `skin` after each.
+    void run(Skin& skin, int frames) {
+        for (int f = 0; f < frames; ++f) {
+            step();
+            skin.update(world, body);
+        }
+    }
 };
 
 TEST(Pieces, AChainSplitsWhereItsLinksSnap) {
@@ -327,10 +334,7 @@ INSTANTIATE_TEST_SUITE_P(Spacings, PulledApart,
 TEST(SkinTear, ASlabPulledApartInAWorldEndsAsTwoRenderPieces) {
     PulledSlab s(0.05f, 2.0f, 0.01f);
     Skin skin(s.mesh, s.world, s.body, {.tear = true});
-    for (int f = 0; f < 40; ++f) {
-        s.step();
-        skin.update(s.world, s.body);
-    }
+    s.run(skin, 40);
     ASSERT_EQ(skin.pieces()->piece_count(), 2u);
     const auto parts = pieces_of_components(skin, s.mesh);
     std::set<std::uint32_t> carried;
@@ -372,10 +376,7 @@ TEST(SkinTear, ATornSkinIsTheSameOnTwoThreads) {
 TEST(SkinTear, UpdatesAfterTheBreakAllocateNothing) {
     PulledSlab s(0.05f, 2.0f, 0.01f);
     Skin skin(s.mesh, s.world, s.body, {.tear = true});
-    for (int f = 0; f < 40; ++f) {
-        s.step();
-        skin.update(s.world, s.body);
-    }
+    s.run(skin, 40);
     ASSERT_EQ(skin.pieces()->piece_count(), 2u);
     // Updates that find no new break allocate nothing (the World's own steps are not counted;
     // a link may still snap now and then as the halves ring).
